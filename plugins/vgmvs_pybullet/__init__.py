@@ -1,0 +1,1 @@
+"""PyBullet robots (Panda, Thor approximation), wrist camera and the declarative scene builder."""

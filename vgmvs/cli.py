@@ -1,0 +1,142 @@
+"""``vgmvs`` command line: run, validate, plugins, plus the commands in ``vgmvs/commands/`` and plugins'.
+
+Exit codes: 0 when the command itself worked (a non-converged trial is a result), 2 for bad input
+(config, arguments), 1 for anything else that went wrong.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import pkgutil
+import sys
+from pathlib import Path
+
+from vgmvs.config import ConfigError
+
+
+def _add_run_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("config", help="run config (YAML)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a config field, e.g. --set estimator.gain=0.5 (repeatable)")
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from vgmvs.config import load_run_config
+    from vgmvs.outputs import write_result
+    from vgmvs.runner import build_components, make_observers, run_trial
+
+    overrides = list(args.overrides)
+    if args.rerun:
+        overrides.append(f"record.rerun={args.rerun}")
+    cfg = load_run_config(args.config, overrides)
+    parts = build_components(cfg, source=args.config)
+    try:
+        result = run_trial(cfg, parts, make_observers(cfg, run_name=Path(args.config).stem))
+    finally:
+        parts.close()
+    out = Path(args.out)
+    write_result(result, cfg.model_dump(mode="json"), out, plot=cfg.record.plot)
+    _print_result(result, out)
+    return 0
+
+
+def _fmt(value: float | None, unit: str) -> str:
+    return "n/a" if value is None else f"{value:.3f} {unit}"
+
+
+def _print_result(result, out: Path) -> None:
+    verdict = {True: "success", False: "failed", None: "no task check"}[result.success]
+    print(f"{'converged' if result.converged else 'NOT converged'} ({result.reason}) after "
+          f"{result.iterations} iterations, {result.sim_time_s:.2f} s simulated, {result.wall_time_s:.1f} s wall")
+    print(f"terminal error: e_t = {_fmt(result.e_t_mm, 'mm')}, e_R = {_fmt(result.e_R_deg, 'deg')}")
+    print(f"task: {verdict}")
+    print(f"wrote {out / 'result.json'}, {out / 'steps.csv'}")
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from vgmvs.config import load_run_config, resolve_run_config
+    from vgmvs.plugins import default_registry
+
+    cfg = load_run_config(args.config, args.overrides)
+    resolved = resolve_run_config(cfg, default_registry(), args.config)
+    for kind, comp in resolved.items():
+        print(f"{kind:10s} {comp.entry.name:20s} ({comp.entry.plugin})")
+    print(f"{args.config}: OK")
+    return 0
+
+
+def cmd_plugins(args: argparse.Namespace) -> int:
+    from vgmvs.plugins import KINDS, default_registry
+
+    registry = default_registry()
+    doc = {
+        "components": {
+            kind: [{"name": e.name, "plugin": e.plugin, "distribution": e.distribution,
+                    "class": f"{e.cls.__module__}.{e.cls.__qualname__}"}
+                   for e in sorted(registry.entries[kind].values(), key=lambda e: e.name)]
+            for kind in KINDS
+        },
+        "loaded": registry.report.loaded,
+        "failed": [{"plugin": n, "error": err} for n, err in registry.report.failed],
+    }
+    if args.json:
+        print(json.dumps(doc, indent=2))
+        return 0
+    for kind in KINDS:
+        print(f"{kind}s:")
+        for item in doc["components"][kind]:
+            print(f"  {item['name']:20s} {item['plugin']} ({item['distribution']})")
+    for item in doc["failed"]:
+        print(f"failed to load plugin {item['plugin']}: {item['error']}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="vgmvs", description="Visual servoing with visual geometry models")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("run", help="run one servo trial")
+    _add_run_args(p)
+    p.add_argument("--out", default="runs/latest", help="output folder (default: runs/latest)")
+    p.add_argument("--rerun", default=None, metavar="PATH", help="write a rerun recording (.rrd)")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("validate", help="check a run config without running it")
+    _add_run_args(p)
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("plugins", help="list registered components and plugin load failures")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_plugins)
+
+    # Core commands that live in their own modules (collect, adapt, bench, ...): each module has
+    # ``register(subparsers)``.
+    import vgmvs.commands
+
+    for info in sorted(pkgutil.iter_modules(vgmvs.commands.__path__), key=lambda m: m.name):
+        importlib.import_module(f"vgmvs.commands.{info.name}").register(sub)
+
+    from vgmvs.plugins import plugin_manager
+
+    pm, _ = plugin_manager()
+    pm.hook.vgmvs_add_commands(subparsers=sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except FileNotFoundError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

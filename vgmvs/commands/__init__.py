@@ -1,0 +1,1 @@
+"""Core subcommands, one module each; every module defines ``register(subparsers)``."""

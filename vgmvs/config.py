@@ -1,0 +1,177 @@
+"""Run configs: YAML -> pydantic, ``--set a.b=c`` overrides, per-component validation.
+
+A run config has the sections ``scene``, ``robot``, ``estimator``, ``adapter`` (optional), ``controller``,
+``loop``, ``trial`` and ``record``. Component sections pick a registered component with ``type``; their other
+fields are validated by that component's own config class (``extra="forbid"``), so a typo fails with its path.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from vgmvs.plugins import Entry, Registry, RegistryError
+
+COMPONENT_SECTIONS = ("scene", "robot", "estimator", "adapter", "controller")
+
+
+class ConfigError(ValueError):
+    """A config that cannot be used; the message names the file and the field path."""
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class ComponentSection(BaseModel):
+    """``{type: name, ...options}``: options are checked later by the component's own config class."""
+
+    model_config = ConfigDict(extra="allow")
+    type: str
+
+    def options(self) -> dict[str, Any]:
+        return dict(self.model_extra or {})
+
+
+class LoopConfig(Strict):
+    """Stopping rules and safety clamps of the servo loop (paper Sec. III-B)."""
+
+    rate_hz: float = Field(30.0, gt=0)  # control rate; dt = 1 / rate_hz of robot time per tick
+    tau_t_mm: float = Field(0.3, gt=0)  # converged when |t(T_e_e0)| < tau_t_mm ...
+    tau_R_deg: float = Field(0.3, gt=0)  # ... and angle(T_e_e0) < tau_R_deg
+    timeout_s: float = Field(60.0, gt=0)  # simulated seconds before "timeout" (paper: one minute)
+    max_consecutive_failures: int = Field(10, ge=1)  # estimator failures in a row before "estimator_failed"
+    max_step_t_mm: float = Field(20.0, gt=0)  # per-tick clamp on the commanded translation
+    max_step_R_deg: float = Field(10.0, gt=0)  # per-tick clamp on the commanded rotation
+    settle_s: float = Field(0.0, ge=0)  # robot time to wait after convergence before the task motion
+
+
+class TrialConfig(Strict):
+    """Where the trial starts and which evaluation setting applies (paper Sec. IV-C)."""
+
+    perturbation: Literal["none", "small", "large"] = "large"
+    seed: int = 0  # seeds the start pose and disturbances: the same seed gives the same trial
+    setting: str = "none"  # "none" | "occlusion_25" | "occlusion_50" | "dynamic" (scene-dependent)
+
+
+class RecordConfig(Strict):
+    """What the run leaves behind besides result.json / steps.csv."""
+
+    rerun: str | None = None  # write a rerun recording (.rrd) to this path
+    rerun_live: bool | str = False  # stream to a viewer: True for the default address, or "host:port"
+    plot: bool = True  # write plot.png of increments and errors over the steps
+
+
+class RunConfig(Strict):
+    scene: ComponentSection
+    robot: ComponentSection
+    estimator: ComponentSection
+    adapter: ComponentSection | None = None
+    controller: ComponentSection = ComponentSection(type="pbvs")
+    loop: LoopConfig = LoopConfig()
+    trial: TrialConfig = TrialConfig()
+    record: RecordConfig = RecordConfig()
+
+
+@dataclass
+class ResolvedComponent:
+    entry: Entry
+    config: BaseModel
+
+
+def _format_validation_error(source: str, prefix: str, err: ValidationError) -> str:
+    lines = []
+    for e in err.errors():
+        path = ".".join(str(p) for p in (prefix, *e["loc"]) if p != "")
+        if e["type"] == "extra_forbidden":
+            lines.append(f"{source}: {path}: unknown field")
+        else:
+            lines.append(f"{source}: {path}: {e['msg']} (got {e.get('input')!r})")
+    return "\n".join(lines)
+
+
+def set_path(data: dict[str, Any], dotted: str, value: Any) -> None:
+    """Set ``data['a']['b'] = value`` for ``dotted='a.b'``, creating dicts on the way."""
+    keys = dotted.split(".")
+    node = data
+    for key in keys[:-1]:
+        child = node.get(key)
+        if child is None:
+            child = node[key] = {}
+        if not isinstance(child, dict):
+            raise ConfigError(f"--set {dotted}: {key!r} is not a section (it holds {child!r})")
+        node = child
+    node[keys[-1]] = value
+
+
+def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """Apply ``key.path=value`` strings; values are parsed as YAML (so 0.5, true, [1, 2] work)."""
+    data = copy.deepcopy(data)
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError(f"--set {item!r}: expected key.path=value")
+        key, raw = item.split("=", 1)
+        set_path(data, key.strip(), yaml.safe_load(raw))
+    return data
+
+
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: config file not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: the top level must be a mapping of sections")
+    return data
+
+
+def parse_run_config(data: dict[str, Any], source: str = "<config>") -> RunConfig:
+    try:
+        return RunConfig.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(_format_validation_error(source, "", err)) from None
+
+
+def load_run_config(path: str | Path, overrides: list[str] | None = None) -> RunConfig:
+    data = apply_overrides(load_yaml(path), overrides or [])
+    return parse_run_config(data, str(path))
+
+
+def resolve_component(kind: str, section: ComponentSection, registry: Registry, source: str,
+                      prefix: str | None = None) -> ResolvedComponent:
+    """Look the section's ``type`` up and validate its options with the component's config class."""
+    prefix = prefix or kind
+    try:
+        entry = registry.get(kind, section.type)
+    except RegistryError as exc:
+        raise ConfigError(f"{source}: {prefix}.type: {exc}") from None
+    try:
+        config = entry.config_cls.model_validate(section.options())
+    except ValidationError as err:
+        raise ConfigError(_format_validation_error(source, prefix, err)) from None
+    return ResolvedComponent(entry, config)
+
+
+def resolve_run_config(cfg: RunConfig, registry: Registry, source: str = "<config>") -> dict[str, ResolvedComponent]:
+    """Validate every component section; raise one ConfigError that lists all problems."""
+    resolved: dict[str, ResolvedComponent] = {}
+    problems: list[str] = []
+    for kind in COMPONENT_SECTIONS:
+        section = getattr(cfg, kind)
+        if section is None:
+            continue
+        try:
+            resolved[kind] = resolve_component(kind, section, registry, source)
+        except ConfigError as exc:
+            problems.append(str(exc))
+    if problems:
+        raise ConfigError("\n".join(problems))
+    return resolved

@@ -1,0 +1,156 @@
+"""The closed servo loop (DESIGN.md "The loop"; paper eqs. eq:relative_pose, eq:cam_to_ee, eq:command).
+
+Failures are data: an estimator that cannot estimate, a command the robot refuses, a collision or the
+timeout end the trial with a reason instead of raising.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from vgmvs import se3
+from vgmvs.config import LoopConfig
+from vgmvs.interfaces import Controller, Estimator, MetricAdapter, Robot, RunObserver
+from vgmvs.types import EstimationError, RelativePose, RobotError, RunResult, StepRecord
+
+
+def pose_error(T_w_e: np.ndarray, T_w_e0: np.ndarray) -> tuple[float, float]:
+    """(translation mm, rotation deg) of the TCP T_w_e against the target T_w_e0."""
+    T_e0_e = se3.inv(T_w_e0) @ T_w_e
+    return se3.translation_norm(T_e0_e) * 1000.0, math.degrees(se3.angle(T_e0_e))
+
+
+def clamp_increment(T_e_e0: np.ndarray, max_t_m: float, max_R_rad: float) -> np.ndarray:
+    """Shrink the increment so neither its translation nor its rotation exceeds the per-tick limit.
+
+    One common factor scales both, so the direction of the motion is kept.
+    """
+    t = se3.translation_norm(T_e_e0)
+    r = se3.angle(T_e_e0)
+    factor = min(1.0, max_t_m / t if t > 0 else 1.0, max_R_rad / r if r > 0 else 1.0)
+    return T_e_e0 if factor >= 1.0 else se3.scale_motion(T_e_e0, factor)
+
+
+def _is_finite_estimate(estimate) -> bool:
+    if isinstance(estimate, RelativePose):
+        return bool(np.all(np.isfinite(estimate.T_c_c0)))
+    return bool(np.all(np.isfinite(estimate.s)) and np.all(np.isfinite(estimate.s_star)))
+
+
+def servo(
+    robot: Robot,
+    estimator: Estimator,
+    controller: Controller,
+    loop: LoopConfig,
+    *,
+    adapter: MetricAdapter | None = None,
+    T_w_e0_true: Callable[[], np.ndarray | None] | np.ndarray | None = None,
+    observers: Sequence[RunObserver] = (),
+) -> tuple[str, list[StepRecord]]:
+    """Run ticks until convergence or a failure; return (reason, records).
+
+    The reference must already be set on the estimator. ``T_w_e0_true`` gives the ground-truth target (a
+    callable for targets that move during the trial), used only to fill the records' errors.
+    """
+    dt = 1.0 / loop.rate_hz
+    max_t = loop.tau_t_mm / 1000.0
+    max_R = math.radians(loop.tau_R_deg)
+    clamp_t = loop.max_step_t_mm / 1000.0
+    clamp_R = math.radians(loop.max_step_R_deg)
+    truth = T_w_e0_true if callable(T_w_e0_true) else (lambda: T_w_e0_true)
+    records: list[StepRecord] = []
+    t_start = robot.time()
+    failures = 0
+    k = 0
+    while True:
+        tick_start = time.perf_counter()
+        t_sim = robot.time() - t_start
+        if t_sim >= loop.timeout_s:
+            return "timeout", records
+        frame = robot.capture()
+        T_w_e = robot.ee_pose()
+        target = truth()
+        e_t, e_R = pose_error(T_w_e, target) if target is not None else (None, None)
+        record = StepRecord(k=k, t_sim=t_sim, T_w_e=T_w_e, ok=False, e_t_mm=e_t, e_R_deg=e_R)
+        estimate = None
+        est_start = time.perf_counter()
+        try:
+            estimate = estimator.estimate(frame)
+            if not _is_finite_estimate(estimate):
+                raise EstimationError("estimate contains NaN or inf", reason="nan_estimate")
+            if adapter is not None and isinstance(estimate, RelativePose):
+                estimate = adapter.apply(estimate)
+            T_e_e0 = controller.increment(estimate)
+            if not np.all(np.isfinite(T_e_e0)):
+                raise EstimationError("controller produced a non-finite increment", reason="nan_estimate")
+        except EstimationError as exc:
+            failures += 1
+            record.failure = exc.reason
+            record.estimate_ms = (time.perf_counter() - est_start) * 1000.0
+        else:
+            failures = 0
+            record.ok = True
+            record.T_e_e0 = T_e_e0
+            record.estimate_ms = (time.perf_counter() - est_start) * 1000.0
+            n = getattr(estimate, "s", None)
+            record.n_features = None if n is None else int(len(n))
+
+        if record.ok and se3.translation_norm(T_e_e0) < max_t and se3.angle(T_e_e0) < max_R:
+            record.tick_ms = (time.perf_counter() - tick_start) * 1000.0
+            records.append(record)
+            _notify(observers, record, frame, estimate)
+            return "converged", records
+
+        reason = None
+        try:
+            if record.ok:
+                record.T_e_e0_cmd = clamp_increment(T_e_e0, clamp_t, clamp_R)
+                record.T_w_e_cmd = T_w_e @ record.T_e_e0_cmd  # eq:command
+                robot.command(record.T_w_e_cmd)
+            robot.advance(dt)
+        except RobotError as exc:
+            reason = exc.reason
+        record.tick_ms = (time.perf_counter() - tick_start) * 1000.0
+        records.append(record)
+        _notify(observers, record, frame, estimate)
+        if reason is not None:
+            return reason, records
+        if failures >= loop.max_consecutive_failures:
+            return "estimator_failed", records
+        k += 1
+
+
+def _notify(observers: Sequence[RunObserver], record: StepRecord, frame, estimate) -> None:
+    for obs in observers:
+        obs.on_step(record, frame, estimate)
+
+
+def result_from_records(
+    reason: str,
+    records: list[StepRecord],
+    *,
+    T_w_e_final: np.ndarray,
+    T_w_e0: np.ndarray | None,
+    success: bool | None,
+    wall_time_s: float,
+    sim_time_s: float,
+) -> RunResult:
+    """A RunResult whose headline numbers come from the records and the final pose only."""
+    e_t, e_R = pose_error(T_w_e_final, T_w_e0) if T_w_e0 is not None else (None, None)
+    return RunResult(
+        converged=reason == "converged",
+        reason=reason,
+        iterations=len(records),
+        e_t_mm=e_t,
+        e_R_deg=e_R,
+        success=success,
+        steps=records,
+        T_w_e_final=T_w_e_final,
+        T_w_e0=T_w_e0,
+        sim_time_s=sim_time_s,
+        wall_time_s=wall_time_s,
+    )

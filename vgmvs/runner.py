@@ -1,0 +1,112 @@
+"""One servo trial from a RunConfig: build the components, capture the reference, perturb, servo, do the task."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from vgmvs.config import RunConfig, resolve_run_config
+from vgmvs.interfaces import Controller, Estimator, MetricAdapter, Robot, RunObserver, Scene
+from vgmvs.loop import result_from_records, servo
+from vgmvs.perturbation import sample_start_ee
+from vgmvs.plugins import Registry, default_registry
+from vgmvs.types import Frame, RunResult
+
+
+@dataclass
+class Components:
+    scene: Scene
+    robot: Robot
+    estimator: Estimator
+    adapter: MetricAdapter | None
+    controller_entry: Any  # the controller is built per trial, once the hand–eye is known
+    controller_config: Any
+
+    def close(self) -> None:
+        self.estimator.close()
+        self.robot.close()
+
+
+def build_components(cfg: RunConfig, registry: Registry | None = None, source: str = "<config>") -> Components:
+    """Validate every section and construct scene, robot, estimator and adapter (in that order)."""
+    registry = registry or default_registry()
+    resolved = resolve_run_config(cfg, registry, source)
+    robot = resolved["robot"].entry.cls(resolved["robot"].config)
+    scene = resolved["scene"].entry.cls(resolved["scene"].config)
+    scene.build(robot)
+    estimator = resolved["estimator"].entry.cls(resolved["estimator"].config)
+    adapter = None
+    if "adapter" in resolved:
+        adapter = resolved["adapter"].entry.cls(resolved["adapter"].config)
+        adapter.attach(estimator)
+    return Components(scene, robot, estimator, adapter, resolved["controller"].entry, resolved["controller"].config)
+
+
+def make_observers(cfg: RunConfig, run_name: str = "vgmvs run") -> list[RunObserver]:
+    """Observers requested by the ``record`` section. rerun is imported only when recording is on."""
+    if not (cfg.record.rerun or cfg.record.rerun_live):
+        return []
+    from vgmvs.recording import RerunRecorder
+
+    return [RerunRecorder.from_config(cfg.record, run_name=run_name)]
+
+
+def capture_reference(parts: Components) -> tuple[Frame, np.ndarray]:
+    """Put the robot at the scene's target, capture the reference image, hand it to the estimator."""
+    T_w_e0 = parts.scene.target_ee_pose()
+    parts.robot.reset(T_w_e0)
+    reference = parts.robot.capture()
+    parts.estimator.set_reference(reference)
+    return reference, T_w_e0
+
+
+def run_trial(cfg: RunConfig, parts: Components, observers: list[RunObserver] | None = None,
+              reference: tuple[Frame, np.ndarray] | None = None) -> RunResult:
+    """Reference, disturbance, start pose, closed loop, task motion. ``reference`` reuses a captured one."""
+    observers = observers or []
+    wall_start = time.perf_counter()
+    frame0, T_w_e0 = reference or capture_reference(parts)
+    if reference is not None:
+        parts.estimator.set_reference(frame0)
+    for obs in observers:
+        obs.on_reference(frame0, T_w_e0)
+    rng = np.random.default_rng(cfg.trial.seed)
+    parts.scene.apply_disturbance(cfg.trial.setting, rng)
+    T_w_e_start = sample_start_ee(T_w_e0, parts.robot.T_e_c, parts.scene.look_at_point(),
+                                  cfg.trial.perturbation, rng)
+    parts.robot.reset(T_w_e_start)
+
+    learned = parts.adapter.T_e_c if parts.adapter is not None else None
+    T_e_c = learned if learned is not None else parts.robot.T_e_c
+    controller: Controller = parts.controller_entry.cls(parts.controller_config, T_e_c=T_e_c,
+                                                        dt=1.0 / cfg.loop.rate_hz)
+    controller.reset()
+
+    def truth() -> np.ndarray:
+        moved = parts.scene.target_moved()
+        return T_w_e0 if moved is None else moved
+
+    t0 = parts.robot.time()
+    reason, records = servo(parts.robot, parts.estimator, controller, cfg.loop, adapter=parts.adapter,
+                            T_w_e0_true=truth, observers=observers)
+    if cfg.loop.settle_s > 0 and reason == "converged":
+        parts.robot.advance(cfg.loop.settle_s)
+    T_w_e_final = parts.robot.ee_pose()
+    sim_time = parts.robot.time() - t0
+    success = parts.scene.run_task(parts.robot, T_w_e_final) if reason == "converged" else (
+        False if _has_task(parts.scene) else None)
+    result = result_from_records(reason, records, T_w_e_final=T_w_e_final, T_w_e0=truth(), success=success,
+                                 wall_time_s=time.perf_counter() - wall_start, sim_time_s=sim_time)
+    result.info["start_e_t_mm"] = records[0].e_t_mm if records else None
+    result.info["start_e_R_deg"] = records[0].e_R_deg if records else None
+    for obs in observers:
+        obs.on_end(result)
+    return result
+
+
+def _has_task(scene: Scene) -> bool:
+    """Whether the scene overrides run_task (then a non-converged trial counts as a failed task)."""
+    return type(scene).run_task is not Scene.run_task
