@@ -1,0 +1,217 @@
+"""Reading checkpoints, detecting variant and preset, strict loading with readable errors, and
+camera-head-only checkpoints for the fine-tuning adapter.
+
+Full checkpoints: ``.safetensors``, or ``.pt``/``.pth``/``.bin`` holding a state dict or ``{"model": state_dict}``
+(a leading ``module.`` from DDP is stripped). Weights are never downloaded: paths are local files.
+
+Camera-head checkpoints (``save_camera_head``): a ``.safetensors`` file with the ``camera_head.*`` tensors and
+string metadata ``vgmvs_format = "vggt_camera_head/1"``, ``variant``, ``camera_head_config`` (JSON) and
+``extra`` (JSON of the caller's dict, e.g. the learned hand-eye ``T_e_c`` and training settings).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import Tensor, nn
+
+from .config import PRESETS, OmegaModelConfig, VggtModelConfig, preset
+
+# Keys of heads the pose estimator never runs (dropped explicitly unless the model was built with them).
+DENSE_PREFIXES = {
+    "vggt_omega": ("dense_head.", "text_alignment_head."),
+    "vggt": ("point_head.", "depth_head.", "track_head."),
+}
+CAMERA_HEAD_FORMAT = "vggt_camera_head/1"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint does not fit the architecture; the message lists what differs."""
+
+
+def read_state_dict(path: str | Path) -> dict[str, Tensor]:
+    """Tensors of a local checkpoint file, on CPU, with their stored dtypes."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"{p}: checkpoint not found; point estimator.checkpoint at a local file")
+    if p.suffix == ".safetensors":
+        from safetensors.torch import load_file
+
+        sd = load_file(str(p))
+    elif p.suffix in (".pt", ".pth", ".bin", ".ckpt"):
+        obj = torch.load(str(p), map_location="cpu", weights_only=True)
+        if isinstance(obj, dict) and isinstance(obj.get("model"), dict):
+            obj = obj["model"]
+        if not isinstance(obj, dict) or not all(isinstance(v, Tensor) for v in obj.values()):
+            raise CheckpointError(f"{p}: expected a state dict or {{'model': state_dict}}, got {type(obj).__name__}")
+        sd = dict(obj)
+    else:
+        raise CheckpointError(f"{p}: unknown checkpoint type {p.suffix!r}; use .safetensors, .pt or .pth")
+    if sd and all(k.startswith("module.") for k in sd):
+        sd = {k[len("module.") :]: v for k, v in sd.items()}
+    return sd
+
+
+def detect_variant(sd: dict[str, Tensor]) -> str:
+    """'vggt_omega' (inter_frame_blocks) or 'vggt' (global_blocks)."""
+    if any(k.startswith("aggregator.inter_frame_blocks.") for k in sd):
+        return "vggt_omega"
+    if any(k.startswith("aggregator.global_blocks.") for k in sd):
+        return "vggt"
+    raise CheckpointError(
+        "cannot tell VGGT from VGGT-Ω: no aggregator.inter_frame_blocks.* or aggregator.global_blocks.* keys "
+        f"(first keys: {list(sd)[:5]})"
+    )
+
+
+def _expected_shapes(cfg: OmegaModelConfig | VggtModelConfig, enable_depth: bool) -> dict[str, tuple[int, ...]]:
+    from .model import build_model
+
+    model = build_model(cfg, enable_depth=enable_depth, device="meta")
+    return {k: tuple(v.shape) for k, v in model.state_dict().items()}
+
+
+def diff_state_dict(expected: dict[str, tuple[int, ...]], sd: dict[str, Tensor]) -> tuple[list, list, list]:
+    """(missing keys, unexpected keys, [(key, expected shape, got shape)])."""
+    missing = [k for k in expected if k not in sd]
+    unexpected = [k for k in sd if k not in expected]
+    shape = [(k, expected[k], tuple(sd[k].shape)) for k in expected if k in sd and tuple(sd[k].shape) != expected[k]]
+    return missing, unexpected, shape
+
+
+def format_mismatch(name: str, missing: list, unexpected: list, shape: list, head: int = 5) -> str:
+    def few(items: list) -> str:
+        s = ", ".join(str(x) for x in items[:head])
+        return s + (f", ... ({len(items) - head} more)" if len(items) > head else "")
+
+    lines = [f"checkpoint does not match {name}:"]
+    lines.append(f"  missing keys ({len(missing)}): {few(missing)}")
+    lines.append(f"  unexpected keys ({len(unexpected)}): {few(unexpected)}")
+    lines.append(
+        f"  mis-shaped keys ({len(shape)}): "
+        + few([f"{k} expected {list(e)} got {list(g)}" for k, e, g in shape])
+    )
+    return "\n".join(lines)
+
+
+def detect_preset(sd: dict[str, Tensor], enable_depth: bool = False) -> str:
+    """Name of the preset whose keys and shapes the state dict has (dense-head keys ignored unless
+    ``enable_depth``). Raises CheckpointError against the closest preset of the same variant."""
+    variant = detect_variant(sd)
+    drop = () if enable_depth else DENSE_PREFIXES[variant]
+    core = {k: v for k, v in sd.items() if not k.startswith(drop)} if drop else sd
+    best: tuple[int, str, tuple] | None = None
+    for name in PRESETS:
+        cfg = preset(name)
+        if cfg.variant != variant:
+            continue
+        diff = diff_state_dict(_expected_shapes(cfg, enable_depth), core)
+        n = sum(len(d) for d in diff)
+        if n == 0:
+            return name
+        if best is None or n < best[0]:
+            best = (n, name, diff)
+    assert best is not None
+    _, name, (missing, unexpected, shape) = best
+    raise CheckpointError(
+        format_mismatch(f"any {variant} preset (closest: {name!r}; pass preset= or config= for others)",
+                        missing, unexpected, shape)
+    )
+
+
+def load_state_dict_checked(model: nn.Module, sd: dict[str, Tensor], name: str = "the model") -> list[str]:
+    """Strict load that reports missing/unexpected/mis-shaped keys itself. Dense-head keys are dropped
+    (and returned) when the model was built without its dense head."""
+    variant = model.config.variant
+    dropped: list[str] = []
+    if not getattr(model, "enable_depth", False):
+        dropped = [k for k in sd if k.startswith(DENSE_PREFIXES[variant])]
+        sd = {k: v for k, v in sd.items() if k not in set(dropped)}
+    expected = {k: tuple(v.shape) for k, v in model.state_dict().items()}
+    missing, unexpected, shape = diff_state_dict(expected, sd)
+    if missing or unexpected or shape:
+        raise CheckpointError(format_mismatch(name, missing, unexpected, shape))
+    model.load_state_dict(sd, strict=True)
+    return dropped
+
+
+def load_checkpoint(
+    path: str | Path,
+    *,
+    preset_name: str | None = None,
+    config: OmegaModelConfig | VggtModelConfig | None = None,
+    enable_depth: bool = False,
+    device: str | torch.device = "cpu",
+    dtype: torch.dtype = torch.float32,
+):
+    """Build the model a checkpoint was made for and load it strictly.
+
+    Variant and preset are detected from keys and shapes unless ``preset_name`` or ``config`` is given.
+    Returns the model in eval mode; ``model.checkpoint_info`` holds path, preset, dropped dense keys and the
+    stored dtypes.
+    """
+    from .model import build_model
+
+    sd = read_state_dict(path)
+    if config is None:
+        preset_name = preset_name or detect_preset(sd, enable_depth=enable_depth)
+        config = preset(preset_name)
+    model = build_model(config, enable_depth=enable_depth)
+    dropped = load_state_dict_checked(model, sd, name=f"{preset_name or 'the given config'} ({path})")
+    model.checkpoint_info = {
+        "path": str(path),
+        "preset": preset_name,
+        "variant": config.variant,
+        "dropped_keys": len(dropped),
+        "stored_dtypes": sorted({str(v.dtype).replace("torch.", "") for v in sd.values()}),
+    }
+    return model.to(device=device, dtype=dtype).eval()
+
+
+# ------------------------------------------------------------------------------- camera-head checkpoints
+
+
+def save_camera_head(model: nn.Module, path: str | Path, extra: dict[str, Any] | None = None) -> Path:
+    """Write ``model.camera_head`` (float32) and ``extra`` (JSON-serialisable) to a ``.safetensors`` file."""
+    from safetensors.torch import save_file
+
+    p = Path(path)
+    if p.suffix != ".safetensors":
+        raise ValueError(f"{p}: camera-head checkpoints are .safetensors files")
+    tensors = {f"camera_head.{k}": v.detach().float().cpu().contiguous() for k, v in model.camera_head.state_dict().items()}
+    meta = {
+        "vgmvs_format": CAMERA_HEAD_FORMAT,
+        "variant": model.config.variant,
+        "camera_head_config": model.config.camera_head.model_dump_json(),
+        "embed_dim": str(model.config.embed_dim),
+        "extra": json.dumps(extra or {}),
+    }
+    p.parent.mkdir(parents=True, exist_ok=True)
+    save_file(tensors, str(p), metadata=meta)
+    return p
+
+
+def load_camera_head(model: nn.Module, path: str | Path) -> dict[str, Any]:
+    """Load a ``save_camera_head`` file into ``model.camera_head`` (strict); returns its ``extra`` dict."""
+    from safetensors import safe_open
+
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"{p}: camera-head checkpoint not found")
+    with safe_open(str(p), framework="pt") as f:
+        meta = f.metadata() or {}
+        tensors = {k: f.get_tensor(k) for k in f.keys()}
+    if meta.get("vgmvs_format") != CAMERA_HEAD_FORMAT:
+        raise CheckpointError(f"{p}: not a vgmvs camera-head checkpoint (format {meta.get('vgmvs_format')!r})")
+    if meta.get("variant") != model.config.variant:
+        raise CheckpointError(f"{p}: camera head of a {meta.get('variant')} model, this model is {model.config.variant}")
+    sd = {k[len("camera_head.") :]: v for k, v in tensors.items()}
+    expected = {k: tuple(v.shape) for k, v in model.camera_head.state_dict().items()}
+    missing, unexpected, shape = diff_state_dict(expected, sd)
+    if missing or unexpected or shape:
+        raise CheckpointError(format_mismatch(f"the camera head ({p})", missing, unexpected, shape))
+    model.camera_head.load_state_dict(sd, strict=True)
+    return json.loads(meta.get("extra", "{}"))
