@@ -69,7 +69,7 @@ def servo(
     while True:
         tick_start = time.perf_counter()
         t_sim = robot.time() - t_start
-        if t_sim >= loop.timeout_s:
+        if t_sim >= loop.timeout_s - 1e-9:  # tolerance: the clock is a sum of float dt
             return "timeout", records
         frame = robot.capture()
         T_w_e = robot.ee_pose()
