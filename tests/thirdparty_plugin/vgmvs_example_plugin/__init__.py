@@ -16,6 +16,7 @@ class TranslationOracleConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
     gain: float = 1.0  # multiplies the returned translation
 
+
 class TranslationOracle(Estimator):
     def __init__(self, config: TranslationOracleConfig) -> None:
         self.config = config
@@ -30,7 +31,7 @@ class TranslationOracle(Estimator):
         T_c_c0 = se3.inv(frame.T_w_c) @ self.T_w_c0
         return RelativePose(se3.make(t=self.config.gain * T_c_c0[:3, 3]), metric=True)
 
+
 @hookimpl
 def vgmvs_register(registry):
     registry.add_estimator("translation_oracle", TranslationOracle, TranslationOracleConfig)
-
