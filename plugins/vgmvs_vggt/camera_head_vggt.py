@@ -24,7 +24,10 @@ class VggtCameraHead(nn.Module):
         self.fov_min = cfg.fov_min
         self.empty_pose_tokens = nn.Parameter(torch.zeros(1, 1, 9))
         self.trunk = nn.Sequential(
-            *(Block(dim_in, cfg.num_heads, mlp_ratio=cfg.mlp_ratio, norm_eps=cfg.norm_eps) for _ in range(cfg.trunk_depth))
+            *(
+                Block(dim_in, cfg.num_heads, mlp_ratio=cfg.mlp_ratio, norm_eps=cfg.norm_eps)
+                for _ in range(cfg.trunk_depth)
+            )
         )
         self.token_norm = nn.LayerNorm(dim_in, eps=cfg.norm_eps)
         self.trunk_norm = nn.LayerNorm(dim_in, eps=cfg.norm_eps)

@@ -181,7 +181,8 @@ def save_camera_head(model: nn.Module, path: str | Path, extra: dict[str, Any] |
     p = Path(path)
     if p.suffix != ".safetensors":
         raise ValueError(f"{p}: camera-head checkpoints are .safetensors files")
-    tensors = {f"camera_head.{k}": v.detach().float().cpu().contiguous() for k, v in model.camera_head.state_dict().items()}
+    head_sd = model.camera_head.state_dict()
+    tensors = {f"camera_head.{k}": v.detach().float().cpu().contiguous() for k, v in head_sd.items()}
     meta = {
         "vgmvs_format": CAMERA_HEAD_FORMAT,
         "variant": model.config.variant,
@@ -207,7 +208,9 @@ def load_camera_head(model: nn.Module, path: str | Path) -> dict[str, Any]:
     if meta.get("vgmvs_format") != CAMERA_HEAD_FORMAT:
         raise CheckpointError(f"{p}: not a vgmvs camera-head checkpoint (format {meta.get('vgmvs_format')!r})")
     if meta.get("variant") != model.config.variant:
-        raise CheckpointError(f"{p}: camera head of a {meta.get('variant')} model, this model is {model.config.variant}")
+        raise CheckpointError(
+            f"{p}: camera head of a {meta.get('variant')} model, this model is {model.config.variant}"
+        )
     sd = {k[len("camera_head.") :]: v for k, v in tensors.items()}
     expected = {k: tuple(v.shape) for k, v in model.camera_head.state_dict().items()}
     missing, unexpected, shape = diff_state_dict(expected, sd)

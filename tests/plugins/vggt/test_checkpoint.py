@@ -6,7 +6,6 @@ import pytest
 
 torch = pytest.importorskip("torch")
 from safetensors.torch import load_file, save_file  # noqa: E402
-
 from vgmvs_vggt.checkpoint import (  # noqa: E402
     CheckpointError,
     detect_preset,

@@ -8,7 +8,6 @@ import pytest
 
 torch = pytest.importorskip("torch")
 from safetensors.torch import load_file  # noqa: E402
-
 from vgmvs_vggt.checkpoint import load_state_dict_checked  # noqa: E402
 from vgmvs_vggt.config import config_from_fixture, preset  # noqa: E402
 from vgmvs_vggt.model import build_model  # noqa: E402

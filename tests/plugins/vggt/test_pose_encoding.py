@@ -7,7 +7,6 @@ import pytest
 
 torch = pytest.importorskip("torch")
 from safetensors.torch import load_file  # noqa: E402
-
 from vgmvs_vggt.pose_encoding import (  # noqa: E402
     T_c_c0_to_pose_encoding,
     extri_intri_to_pose_encoding,

@@ -1,0 +1,177 @@
+"""The VGGT-Ω (and VGGT) relative-pose estimator: reference first, pose head only, reference work cached.
+
+``set_reference`` runs the reference image through the per-frame stages that do not depend on the current image
+(patch embedding and frame block 0) once; ``estimate`` then runs only the current image through them, the
+remaining alternating-attention layers on both frames (pose-only: the last inter-frame block updates just the
+camera+register tokens) and the camera head. The dense/depth head is never built.
+"""
+
+from __future__ import annotations
+
+import time
+from contextlib import nullcontext
+from typing import Any, ClassVar
+
+import numpy as np
+
+from vgmvs.interfaces import Estimator
+from vgmvs.types import EstimationError, Frame, RelativePose
+
+from .estimator_config import VggtConfig, VggtOmegaConfig
+
+
+class VggtOmegaEstimator(Estimator):
+    """Component ``vggt_omega``: ``VggtOmegaEstimator(config)`` -> ``RelativePose(T_c_c0, metric=False)``.
+
+    Attributes: ``model`` (the network, see ``vgmvs_vggt`` for its hooks), ``device``, ``input_hw`` (the
+    preprocessed size of the reference). ``load_camera_head(path)`` / ``set_camera_head(module)`` swap in a
+    fine-tuned camera head.
+    """
+
+    name: ClassVar[str] = "vggt_omega"
+    variant: ClassVar[str] = "vggt_omega"
+    default_preset: ClassVar[str] = "vggt_omega_small"
+
+    def __init__(self, config: VggtOmegaConfig) -> None:
+        try:
+            import torch
+        except ImportError as exc:  # pragma: no cover - torch is a core dependency
+            raise ImportError(f"estimator {self.name!r} needs torch; install it with: pip install torch") from exc
+        from .checkpoint import load_camera_head, load_checkpoint
+        from .config import preset as get_preset
+        from .model import build_model, init_random_weights
+
+        self.config = config
+        self._torch = torch
+        if config.threads is not None:
+            torch.set_num_threads(config.threads)
+        dev = config.device
+        if dev == "auto":
+            dev = "cuda" if torch.cuda.is_available() else "cpu"
+        self.device = torch.device(dev)
+        dtype = getattr(torch, config.dtype)
+        if config.checkpoint is not None:
+            model = load_checkpoint(config.checkpoint, preset_name=config.preset, device=self.device, dtype=dtype)
+        elif config.allow_random_weights:
+            cfg = get_preset(config.preset or self.default_preset)
+            model = init_random_weights(build_model(cfg), seed=config.seed).to(device=self.device, dtype=dtype)
+        else:
+            raise ValueError(
+                f"estimator {self.name!r}: no checkpoint given; set `checkpoint: /path/to/model.safetensors` "
+                "(weights are never downloaded), or `allow_random_weights: true` to run a preset untrained"
+            )
+        if model.config.variant != self.variant:
+            raise ValueError(
+                f"estimator {self.name!r} needs a {self.variant} model, the checkpoint is {model.config.variant}; "
+                f"use type: {'vggt' if model.config.variant == 'vggt' else 'vggt_omega'}"
+            )
+        self.model = model.eval()
+        for p in self.model.parameters():
+            p.requires_grad_(False)
+        if config.camera_head is not None:
+            self.camera_head_extra = load_camera_head(self.model, config.camera_head)
+        self._ref = None
+        self.input_hw: tuple[int, int] | None = None
+
+    # ------------------------------------------------------------------ helpers
+    def target_hw(self, hw: tuple[int, int]) -> tuple[int, int]:
+        """Preprocessed size for an input of size hw: multiples of the patch size, aspect kept."""
+        p = self.model.patch_size
+        H, W = hw
+        s = 1.0 if self.config.long_side is None else self.config.long_side / max(H, W)
+        return max(p, int(round(H * s / p)) * p), max(p, int(round(W * s / p)) * p)
+
+    def preprocess(self, rgb: np.ndarray, hw: tuple[int, int] | None = None):
+        """uint8 (H, W, 3) RGB -> float32 [1, 3, h, w] in [0, 1] on the model's device."""
+        torch = self._torch
+        x = torch.from_numpy(np.ascontiguousarray(rgb)).to(self.device).permute(2, 0, 1)[None].float() / 255.0
+        hw = hw or self.target_hw(rgb.shape[:2])
+        if tuple(x.shape[-2:]) != tuple(hw):
+            x = torch.nn.functional.interpolate(x, size=hw, mode="bicubic", antialias=True, align_corners=False)
+            x = x.clamp_(0.0, 1.0)
+        return x
+
+    def _autocast(self):
+        if self.device.type != "cuda" or self.config.autocast == "none":
+            return nullcontext()
+        dt = self._torch.bfloat16 if self.config.autocast == "bf16" else self._torch.float16
+        return self._torch.autocast(device_type="cuda", dtype=dt)
+
+    def _to_estimate(self, enc, started: float) -> RelativePose:
+        from .pose_encoding import pose_encoding_to_T_c_c0
+
+        enc = enc.float().cpu()
+        try:
+            T_c_c0 = pose_encoding_to_T_c_c0(enc[1])
+            if self.config.compose_with_reference:
+                T_c_c0 = T_c_c0 @ np.linalg.inv(pose_encoding_to_T_c_c0(enc[0]))
+        except ValueError as exc:
+            raise EstimationError(f"{self.name}: {exc}", reason="estimator_failed") from exc
+        info: dict[str, Any] = {
+            "fov_h": float(enc[1, 7]),
+            "fov_w": float(enc[1, 8]),
+            "ms": (time.perf_counter() - started) * 1000.0,
+        }
+        return RelativePose(T_c_c0=T_c_c0, metric=False, info=info)
+
+    # ------------------------------------------------------------------ Estimator
+    def set_reference(self, frame: Frame) -> None:
+        torch = self._torch
+        x = self.preprocess(frame.rgb)
+        with torch.inference_mode(), self._autocast():
+            self._ref = self.model.encode_reference(x)
+        self.input_hw = tuple(x.shape[-2:])
+
+    def estimate(self, frame: Frame) -> RelativePose:
+        if self._ref is None:
+            raise EstimationError(f"{self.name}: call set_reference before estimate", reason="estimator_failed")
+        torch = self._torch
+        t0 = time.perf_counter()
+        x = self.preprocess(frame.rgb, self.input_hw)
+        with torch.inference_mode():
+            with self._autocast():
+                tokens = self.model.aggregate(x[:, None], reference_tokens=self._ref, pose_only=True)
+            enc = self.model.predict_pose_enc(tokens)[0]
+        return self._to_estimate(enc, t0)
+
+    def estimate_pair(self, reference_rgb: np.ndarray, current_rgb: np.ndarray) -> RelativePose:
+        """Uncached: both images through the whole network (what ``estimate`` must equal)."""
+        torch = self._torch
+        t0 = time.perf_counter()
+        ref = self.preprocess(reference_rgb)
+        cur = self.preprocess(current_rgb, tuple(ref.shape[-2:]))
+        with torch.inference_mode():
+            with self._autocast():
+                tokens = self.model.aggregate(torch.stack([ref[0], cur[0]])[None], pose_only=True)
+            enc = self.model.predict_pose_enc(tokens)[0]
+        return self._to_estimate(enc, t0)
+
+    # ------------------------------------------------------------------ adaptation
+    def load_camera_head(self, path) -> dict[str, Any]:
+        """Load a fine-tuned camera head (``save_camera_head`` format); returns its ``extra`` dict."""
+        from .checkpoint import load_camera_head
+
+        extra = load_camera_head(self.model, path)
+        self.model.camera_head.to(self.device)
+        self.camera_head_extra = extra
+        return extra
+
+    def set_camera_head(self, camera_head) -> None:
+        """Replace ``model.camera_head`` by a module of the same class (e.g. one trained in memory)."""
+        if type(camera_head) is not type(self.model.camera_head):
+            raise TypeError(f"expected a {type(self.model.camera_head).__name__}, got {type(camera_head).__name__}")
+        self.model.camera_head = camera_head.to(self.device).eval()
+
+    def close(self) -> None:
+        self._ref = None
+
+
+class VggtEstimator(VggtOmegaEstimator):
+    """Component ``vggt``: the original VGGT (DINOv2 patch embed, iterative camera head)."""
+
+    name: ClassVar[str] = "vggt"
+    variant: ClassVar[str] = "vggt"
+    default_preset: ClassVar[str] = "vggt_small"
+
+    def __init__(self, config: VggtConfig) -> None:
+        super().__init__(config)

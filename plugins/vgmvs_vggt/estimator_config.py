@@ -1,0 +1,30 @@
+"""Configs of the ``vggt_omega`` and ``vggt`` estimator components (pydantic only, no torch import)."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class VggtOmegaConfig(BaseModel):
+    """YAML section ``estimator: {type: vggt_omega, ...}``."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    checkpoint: str | None = None  # local .safetensors/.pt/.pth of the full model; never downloaded
+    preset: str | None = None  # architecture preset; detected from the checkpoint when omitted
+    allow_random_weights: bool = False  # without a checkpoint, build `preset` with random weights (tests, sim)
+    seed: int = 0  # random-weight seed
+    camera_head: str | None = None  # optional fine-tuned camera-head checkpoint (save_camera_head format)
+    long_side: int | None = Field(None, gt=0)  # resize so the longer side is ~this many pixels (None: native)
+    # The image is resized (bicubic, antialiased) so both sides are multiples of the patch size, aspect kept.
+    device: str = "auto"  # "auto" (cuda if available), "cpu", "cuda", "cuda:1", ...
+    dtype: Literal["float32", "bfloat16", "float16"] = "float32"  # weight dtype
+    autocast: Literal["none", "bf16", "fp16"] = "bf16"  # aggregator autocast on CUDA (ignored on CPU)
+    threads: int | None = Field(None, gt=0)  # torch intra-op threads on CPU (None: torch default)
+    compose_with_reference: bool = False  # T_c_c0 = E_1 inv(E_0) instead of E_1 (paper: g_0 is discarded)
+
+
+class VggtConfig(VggtOmegaConfig):
+    """YAML section ``estimator: {type: vggt, ...}`` (the original VGGT; same options)."""
