@@ -33,7 +33,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     cfg = load_run_config(args.config, overrides)
     parts = build_components(cfg, source=args.config)
     try:
-        result = run_trial(cfg, parts, make_observers(cfg, run_name=Path(args.config).stem))
+        result = run_trial(cfg, parts, make_observers(cfg, run_name=Path(args.config).stem, T_e_c=parts.robot.T_e_c))
     finally:
         parts.close()
     out = Path(args.out)

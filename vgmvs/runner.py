@@ -45,13 +45,17 @@ def build_components(cfg: RunConfig, registry: Registry | None = None, source: s
     return Components(scene, robot, estimator, adapter, resolved["controller"].entry, resolved["controller"].config)
 
 
-def make_observers(cfg: RunConfig, run_name: str = "vgmvs run") -> list[RunObserver]:
-    """Observers requested by the ``record`` section. rerun is imported only when recording is on."""
+def make_observers(cfg: RunConfig, run_name: str = "vgmvs run", *,
+                   T_e_c: np.ndarray | None = None) -> list[RunObserver]:
+    """Observers requested by the ``record`` section. rerun is imported only when recording is on.
+
+    ``T_e_c`` (the robot's hand–eye) places the recorded camera when frames carry no ground-truth pose.
+    """
     if not (cfg.record.rerun or cfg.record.rerun_live):
         return []
     from vgmvs.recording import RerunRecorder
 
-    return [RerunRecorder.from_config(cfg.record, run_name=run_name)]
+    return [RerunRecorder.from_config(cfg.record, run_name=run_name, T_e_c=T_e_c, dt=1.0 / cfg.loop.rate_hz)]
 
 
 def capture_reference(parts: Components) -> tuple[Frame, np.ndarray]:
