@@ -1,0 +1,63 @@
+"""``vgmvs collect CONFIG --out DIR``: record a scene dataset along a conical spiral (paper Sec. III-E).
+
+Rerunning the same command into the same folder resumes an interrupted collection.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "collect", help="collect image–pose pairs along a conical spiral around the target (resumable)",
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("config", help="collect config (YAML), e.g. configs/collect/kinematic.yaml")
+    p.add_argument("--out", required=True, help="dataset folder (created, or resumed when it exists)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config field, e.g. --set capture.max_frames=500 (repeatable)")
+    p.add_argument("--rerun", default=None, metavar="PATH", help="write a rerun recording (.rrd) of the collection")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=cmd_collect)
+
+
+def cmd_collect(args: argparse.Namespace) -> int:
+    from vgmvs.collect import collect, load_collect_config
+
+    overrides = list(args.overrides)
+    if args.rerun:
+        overrides.append(f"record.rerun={args.rerun}")
+    if args.no_progress:
+        overrides.append("capture.progress=false")
+    cfg = load_collect_config(args.config, overrides)
+    try:
+        summary = collect(cfg, args.out, source=args.config,
+                          extra_meta={"command": ["vgmvs", "collect", args.config, "--out", args.out,
+                                                  *[f"--set={o}" for o in args.overrides]]})
+    except KeyboardInterrupt:
+        print(f"\ninterrupted; what was written is kept. Resume with the same command: "
+              f"vgmvs collect {args.config} --out {args.out}", file=sys.stderr)
+        return 130
+    per_pair = summary.wall_ms_per_pair
+    doc = {"path": str(summary.path), "status": summary.status, "n_frames": summary.n_frames,
+           "n_new": summary.n_new, "n_planned": summary.n_planned, "wall_s": round(summary.wall_s, 3),
+           "wall_s_replay": round(summary.wall_s_replay, 3), "sim_s": round(summary.sim_s, 3),
+           "wall_ms_per_pair": None if per_pair is None else round(per_pair, 3)}
+    if args.json:
+        print(json.dumps(doc, indent=2))
+    else:
+        print(f"{summary.status}: {summary.n_frames}/{summary.n_planned} frames in {summary.path} "
+              f"({summary.n_new} new, {summary.wall_s:.1f} s wall"
+              + (f", {per_pair:.2f} ms/pair" if per_pair is not None else "") + ")")
+        limit = cfg.capture.max_frames
+        if not summary.complete and limit is not None and summary.n_frames >= limit:
+            print(f"stopped at capture.max_frames={limit}; rerun with a larger value (or without it) to continue")
+        elif not summary.complete and not summary.status.startswith("robot_error"):
+            print(f"resume with: vgmvs collect {args.config} --out {args.out}")
+    if summary.status.startswith("robot_error"):
+        print(f"error: {summary.status}", file=sys.stderr)
+        return 1
+    return 0
