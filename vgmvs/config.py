@@ -84,7 +84,7 @@ class ResolvedComponent:
     config: BaseModel
 
 
-def _format_validation_error(source: str, prefix: str, err: ValidationError) -> str:
+def format_validation_error(source: str, prefix: str, err: ValidationError) -> str:
     lines = []
     for e in err.errors():
         path = ".".join(str(p) for p in (prefix, *e["loc"]) if p != "")
@@ -93,6 +93,9 @@ def _format_validation_error(source: str, prefix: str, err: ValidationError) -> 
         else:
             lines.append(f"{source}: {path}: {e['msg']} (got {e.get('input')!r})")
     return "\n".join(lines)
+
+
+_format_validation_error = format_validation_error  # older private name, still imported by some modules
 
 
 def set_path(data: dict[str, Any], dotted: str, value: Any) -> None:
@@ -137,7 +140,7 @@ def parse_run_config(data: dict[str, Any], source: str = "<config>") -> RunConfi
     try:
         return RunConfig.model_validate(data)
     except ValidationError as err:
-        raise ConfigError(_format_validation_error(source, "", err)) from None
+        raise ConfigError(format_validation_error(source, "", err)) from None
 
 
 def load_run_config(path: str | Path, overrides: list[str] | None = None) -> RunConfig:
@@ -156,7 +159,7 @@ def resolve_component(kind: str, section: ComponentSection, registry: Registry, 
     try:
         config = entry.config_cls.model_validate(section.options())
     except ValidationError as err:
-        raise ConfigError(_format_validation_error(source, prefix, err)) from None
+        raise ConfigError(format_validation_error(source, prefix, err)) from None
     return ResolvedComponent(entry, config)
 
 
