@@ -120,6 +120,12 @@ class Robot(abc.ABC):
     def reset(self, T_w_e: np.ndarray) -> None:
         """Place the TCP at T_w_e at rest (a simulator teleports; hardware moves there and waits)."""
 
+    def check_start(self, T_w_e: np.ndarray, look_at_w: np.ndarray | None = None) -> str | None:
+        """Why a trial cannot start with the TCP at rest at T_w_e ("unreachable", "collision", "not_visible"
+        for a look-at point outside the image, ...), or None when it can. The start-pose sampler redraws on a
+        reason. Default: every pose is fine."""
+        return None
+
     def true_T_w_c(self) -> np.ndarray | None:
         """Ground-truth camera pose, when the robot can know it (simulation)."""
         return None

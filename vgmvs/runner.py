@@ -79,8 +79,9 @@ def run_trial(cfg: RunConfig, parts: Components, observers: list[RunObserver] | 
         obs.on_reference(frame0, T_w_e0)
     rng = np.random.default_rng(cfg.trial.seed)
     parts.scene.apply_disturbance(cfg.trial.setting, rng)
-    T_w_e_start = sample_start_ee(T_w_e0, parts.robot.T_e_c, parts.scene.look_at_point(),
-                                  cfg.trial.perturbation, rng)
+    look_at = parts.scene.look_at_point()
+    T_w_e_start = sample_start_ee(T_w_e0, parts.robot.T_e_c, look_at, cfg.trial.perturbation, rng,
+                                  feasible=lambda T: parts.robot.check_start(T, look_at))
     parts.robot.reset(T_w_e_start)
 
     learned = parts.adapter.T_e_c if parts.adapter is not None else None

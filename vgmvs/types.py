@@ -46,6 +46,9 @@ class Frame:
     depth: np.ndarray | None = None  # (H, W) float metric z-depth (m), when the camera has it
     T_w_c: np.ndarray | None = None  # ground-truth camera pose at exposure (simulation only)
     T_w_e: np.ndarray | None = None  # robot TCP pose at exposure, when known
+    # ground-truth pose of the task's target object at exposure (simulation only): an oracle anchors on it, so
+    # its truth stays right when a dynamic disturbance moves the object after the reference was captured
+    T_w_o: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.rgb.ndim != 3 or self.rgb.shape[2] != 3 or self.rgb.dtype != np.uint8:

@@ -22,7 +22,11 @@ class OracleConfig(BaseModel):
 
 
 class OracleEstimator(Estimator):
-    """Needs Frame.T_w_c (ground truth) on the reference and on every frame."""
+    """Needs Frame.T_w_c (ground truth) on the reference and on every frame.
+
+    When both frames also carry the target object's pose (Frame.T_w_o, filled by simulated scenes), the truth
+    is taken relative to the object: in the dynamic setting the oracle then leads to the moved target.
+    """
 
     name = "oracle"
 
@@ -30,11 +34,13 @@ class OracleEstimator(Estimator):
         self.config = config
         self._rng = np.random.default_rng(config.seed)
         self._T_w_c0: np.ndarray | None = None
+        self._T_w_o0: np.ndarray | None = None
 
     def set_reference(self, frame: Frame) -> None:
         if frame.T_w_c is None:
             raise ValueError("the oracle needs the reference frame's ground-truth pose (Frame.T_w_c)")
         self._T_w_c0 = frame.T_w_c.copy()
+        self._T_w_o0 = None if frame.T_w_o is None else frame.T_w_o.copy()
 
     def estimate(self, frame: Frame) -> RelativePose:
         if self._T_w_c0 is None:
@@ -45,6 +51,10 @@ class OracleEstimator(Estimator):
         if c.failure_rate > 0 and self._rng.random() < c.failure_rate:
             raise EstimationError("simulated estimator failure", "simulated_failure")
         T_c_c0 = se3.inv(frame.T_w_c) @ self._T_w_c0
+        if frame.T_w_o is not None and self._T_w_o0 is not None:
+            # anchored on the target object: relative to it the reference camera stays where it was, also
+            # after a dynamic disturbance moved the object (world-anchored truth would ignore the move)
+            T_c_c0 = se3.inv(frame.T_w_c) @ frame.T_w_o @ se3.inv(self._T_w_o0) @ self._T_w_c0
         noise_t = self._rng.normal(0.0, c.translation_noise_mm / 1000.0, 3) if c.translation_noise_mm else 0.0
         noise_R = self._rng.normal(0.0, np.radians(c.rotation_noise_deg), 3) if c.rotation_noise_deg else None
         t = (T_c_c0[:3, 3] + np.array(c.translation_bias_mm) / 1000.0 + noise_t) * c.scale
