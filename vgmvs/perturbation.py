@@ -3,11 +3,18 @@
 *small*: translation in [2, 15] cm and rotation in [2, 15] deg; *large*: [15, 30] cm and [15, 30] deg.
 The offset direction is drawn in a cone around the approach axis (away from the target), so the camera
 starts on the free side of the scene.
+
+A simulated scene cannot use every draw: the arm may not reach it, may collide there, or the target may fall
+out of the image after the rotational perturbation. ``sample_start_ee(..., feasible=robot.is_feasible)``
+redraws until the predicate accepts (at most ``max_tries`` draws, all from the one rng, so a seed still gives
+one start pose) and raises StartPoseError naming the rejection reasons otherwise.
 """
 
 from __future__ import annotations
 
 import math
+from collections import Counter
+from collections.abc import Callable
 
 import numpy as np
 
@@ -59,8 +66,28 @@ def sample_start_camera(
     return T_w_c @ se3.make(rot)
 
 
+class StartPoseError(RuntimeError):
+    """No feasible start pose was found within the allowed number of draws."""
+
+
 def sample_start_ee(T_w_e0: np.ndarray, T_e_c: np.ndarray, look_at_w: np.ndarray, kind: str,
-                    rng: np.random.Generator, cone_half_angle_deg: float = 60.0) -> np.ndarray:
-    """Start TCP pose T_w_e: the camera perturbation, carried back through the hand–eye T_e_c."""
-    T_w_c = sample_start_camera(T_w_e0 @ T_e_c, look_at_w, kind, rng, cone_half_angle_deg)
-    return T_w_c @ se3.inv(T_e_c)
+                    rng: np.random.Generator, cone_half_angle_deg: float = 60.0,
+                    feasible: Callable[[np.ndarray], bool | str | None] | None = None,
+                    max_tries: int = 200) -> np.ndarray:
+    """Start TCP pose T_w_e: the camera perturbation, carried back through the hand–eye T_e_c.
+
+    ``feasible(T_w_e)`` (optional) accepts a draw by returning True (or None), rejects it with False or a
+    reason string; rejected draws are redrawn from the same rng (deterministic for a seed).
+    """
+    reasons: Counter[str] = Counter()
+    for _ in range(max_tries if feasible is not None else 1):
+        T_w_c = sample_start_camera(T_w_e0 @ T_e_c, look_at_w, kind, rng, cone_half_angle_deg)
+        T_w_e = T_w_c @ se3.inv(T_e_c)
+        if feasible is None:
+            return T_w_e
+        verdict = feasible(T_w_e)
+        if verdict is True or verdict is None:
+            return T_w_e
+        reasons["rejected" if verdict is False else str(verdict)] += 1
+    raise StartPoseError(f"no feasible {kind!r} start pose in {max_tries} draws (rejections: {dict(reasons)}); "
+                         "move the target pose to where the arm has room, or loosen the robot's limits")
