@@ -321,3 +321,25 @@ def test_cli_collect(tmp_path, capsys):
     bad = parser.parse_args(["collect", str(cfg), "--out", str(tmp_path / "ds"), "--set", "spiral.seed=1"])
     with pytest.raises(ConfigError, match="another config"):
         bad.func(bad)
+
+
+def test_collect_rerun_recording(tmp_path, registry):
+    """record.rerun writes the planned spiral, the state stream, every pair's label and a thinned image stream."""
+    pytest.importorskip("rerun")
+    from vgmvs.recording import read_recording
+
+    rrd = tmp_path / "collect.rrd"
+    data = json.loads(json.dumps(SMALL))
+    data["capture"]["thin"] = 3
+    data["record"] = {"rerun": str(rrd), "image_every": 4}
+    cfg = parse_collect_config(data)
+    summary = collect(cfg, tmp_path / "ds", registry=registry)
+    assert summary.complete
+    rows = read_recording(rrd)
+    assert all(r["static"] for r in rows["/world/spiral/tcp"])
+    tcp = [r for r in rows["/world/tcp"] if not r["static"] and r.get("Transform3D:translation") is not None]
+    assert len(tcp) == 240  # one per control tick after the start state
+    labels = [r for r in rows["/world/label"] if r.get("Transform3D:translation") is not None]
+    assert len(labels) == 16
+    images = [r for r in rows["/world/camera/image"] if r.get("EncodedImage:blob") is not None]
+    assert len(images) == 4  # samples 0, 4, 8, 12

@@ -40,7 +40,7 @@ from vgmvs.config import ComponentSection, ConfigError, _format_validation_error
 __all__ = [
     "SpiralConfig", "CaptureConfig", "CollectRecordConfig", "CollectConfig", "load_collect_config",
     "parse_collect_config", "ConicalSpiral", "approach_axis", "interpolate_pose", "StateBuffer",
-    "CollectObserver", "CollectSummary", "collect", "REPRODUCIBILITY_EXCLUDED",
+    "CollectObserver", "RerunCollectRecorder", "CollectSummary", "collect", "REPRODUCIBILITY_EXCLUDED",
 ]
 
 
@@ -335,6 +335,77 @@ class CollectObserver:
     def on_end(self, summary: CollectSummary) -> None:
         pass
 
+    def close(self) -> None:
+        """Called last, also after an error or an interruption."""
+
+
+class RerunCollectRecorder(CollectObserver):
+    """Rerun recording of a collection: the planned spiral, the robot state stream, the labelled pairs and
+    every ``image_every``-th image as a camera in the 3D view.
+
+    Entities: ``world/spiral/tcp`` and ``world/spiral/camera`` (planned paths, static), ``world/target``,
+    ``world/look_at``, ``world/tcp`` (robot states, timeline ``sim_time``), ``world/label`` (the interpolated
+    pose of each pair, timelines ``sample`` and ``sim_time``), ``world/camera`` (pose + image),
+    ``collect/pair_error_mm`` (when the robot reports its pose at exposure), ``events``.
+    A resumed collection starts a new recording (the file is overwritten).
+    """
+
+    def __init__(self, rec: Any, image_every: int = 10) -> None:
+        self.rec = rec
+        self.image_every = int(image_every)
+        self.T_e_c = np.eye(4)
+        self._closed = False
+
+    @classmethod
+    def from_config(cls, record: CollectRecordConfig, run_name: str = "vgmvs collect") -> RerunCollectRecorder:
+        from vgmvs import recording
+
+        rec = recording.open_stream(path=record.rerun, live=record.rerun_live, recording_name=run_name)
+        return cls(rec, record.image_every)
+
+    def on_start(self, spiral: ConicalSpiral, meta: dict[str, Any]) -> None:
+        from vgmvs import recording as r
+
+        self.T_e_c = spiral.T_e_c
+        r.log_world(self.rec)
+        path = spiral.sample(800)
+        r.log_path(self.rec, "world/spiral/tcp", path)
+        r.log_path(self.rec, "world/spiral/camera", path @ spiral.T_e_c, color=(0, 180, 255))
+        r.log_pose(self.rec, "world/target", spiral.T_w_e0, static=True)
+        r.log_points3d(self.rec, "world/look_at", spiral.look_at_w[None], color=(255, 60, 60), radius=0.004,
+                       static=True)
+        r.log_text(self.rec, "events", f"collect: {meta.get('scene')} / {meta.get('robot')}, "
+                   f"{meta.get('n_planned')} frames planned", static=True)
+
+    def on_state(self, t: float, T_w_e: np.ndarray) -> None:
+        from vgmvs import recording as r
+
+        r.set_time(self.rec, sim_time=float(t))
+        r.log_pose(self.rec, "world/tcp", T_w_e)
+
+    def on_pair(self, index: int, frame: Any, T_w_e: np.ndarray) -> None:
+        from vgmvs import recording as r
+
+        r.set_time(self.rec, sample=int(index), sim_time=float(frame.timestamp))
+        r.log_pose(self.rec, "world/label", T_w_e, axis_length=0.015)
+        if frame.T_w_e is not None:
+            d = se3.inv(np.asarray(frame.T_w_e, dtype=np.float64)) @ T_w_e
+            r.log_scalar(self.rec, "collect/pair_error_mm", se3.translation_norm(d) * 1000.0)
+        if index % self.image_every == 0:
+            r.log_camera(self.rec, "world/camera", T_w_e @ self.T_e_c, frame.K, frame.rgb)
+
+    def on_end(self, summary: CollectSummary) -> None:
+        from vgmvs import recording as r
+
+        r.log_text(self.rec, "events", f"{summary.status}: {summary.n_frames}/{summary.n_planned} frames")
+
+    def close(self) -> None:
+        if not self._closed:
+            from vgmvs import recording
+
+            recording.close_stream(self.rec)
+            self._closed = True
+
 
 @dataclass
 class CollectSummary:
@@ -396,9 +467,7 @@ def _diff(a: Any, b: Any, prefix: str = "") -> list[str]:
 def _make_observers(cfg: CollectConfig, run_name: str) -> list[CollectObserver]:
     if not (cfg.record.rerun or cfg.record.rerun_live):
         return []
-    from vgmvs.recording import CollectRecorder  # rerun is imported only when recording is on
-
-    return [CollectRecorder.from_config(cfg.record, run_name=run_name)]
+    return [RerunCollectRecorder.from_config(cfg.record, run_name=run_name)]  # imports rerun only now
 
 
 def collect(cfg: CollectConfig, out: str | Path, *, registry: Any = None, source: str = "<config>",
@@ -430,6 +499,8 @@ def collect(cfg: CollectConfig, out: str | Path, *, registry: Any = None, source
                           {"scene": cfg.scene.type, "robot": cfg.robot.type, **(extra_meta or {})}).run()
     finally:
         robot.close()
+        for obs in observers:
+            obs.close()
 
 
 class _Collector:
