@@ -121,7 +121,15 @@ def build_parser() -> argparse.ArgumentParser:
     from vgmvs.plugins import plugin_manager
 
     pm, _ = plugin_manager()
-    pm.hook.vgmvs_add_commands(subparsers=sub)
+    for name, plugin in pm.list_name_plugin():
+        add_commands = getattr(plugin, "vgmvs_add_commands", None)
+        if add_commands is None:
+            continue
+        try:
+            add_commands(subparsers=sub)
+        except Exception as exc:  # one plugin's broken command must not take the whole CLI down
+            print(f"warning: plugin {name!r} failed to add its commands: {type(exc).__name__}: {exc}",
+                  file=sys.stderr)
     return parser
 
 
