@@ -218,7 +218,7 @@ def test_two_recordings_coexist(tmp_path):
     rec_a, rec_b = open_stream("bench", path=a), open_stream("bench", path=b)
     for i in range(4):
         set_time(rec_a, step=i)
-        set_time(rec_b, step=i, epoch=i // 2, sim_time=0.5 * i)
+        set_time(rec_b, reset=True, step=i, epoch=i // 2, sim_time=0.5 * i)
         log_scalars(rec_a, "train", {"loss": 1.0 / (i + 1)})
         log_scalars(rec_b, "val", {"e_t_mm": 10.0 * i, "skipped": None})
     log_text(rec_b, "events", "done", level="warn")
@@ -232,6 +232,8 @@ def test_two_recordings_coexist(tmp_path):
     assert [r["epoch"] for r in rows] == [0, 0, 1, 1]
     assert [r["sim_time"] for r in rows] == pytest.approx([0.0, 0.5, 1.0, 1.5])
     assert db["/events"][0]["TextLog:level"] == ["WARN"]
+    with pytest.raises(TypeError, match="bool"):
+        set_time(rec_a, step=True)
 
 
 def test_collection_helpers(tmp_path):

@@ -21,8 +21,9 @@ Helpers for other recorders (collection, fine-tuning, bench)::
     rec_.close_stream(rec)                                # flush and disconnect (call once at the end)
 
 A fine-tuning loop would typically use ``set_time(rec, step=global_step, epoch=epoch)`` then
-``log_scalars(rec, "train", {"loss": ..., "lr": ...})``; a collection ``set_time(rec, sample=i, sim_time=t)``,
-``log_pose`` for the pose stream, ``log_camera`` for every n-th image and ``log_path`` for the planned spiral.
+``log_scalars(rec, "train", {"loss": ..., "lr": ...})`` (and ``log_scalars(rec, "val", ...)`` once per epoch);
+a collection ``set_time(rec, reset=True, sample=i, sim_time=t)``, ``log_pose`` for the pose stream,
+``log_camera`` for every n-th image and ``log_path`` for the planned spiral.
 
 ``RerunRecorder`` is the servo run's observer (``vgmvs.interfaces.RunObserver``); ``RunPaths`` holds its entity
 paths, documented with what each panel shows in ``docs/recording.md``. ``read_recording`` loads an ``.rrd``
@@ -98,30 +99,33 @@ def _viewer_reachable(url: str, timeout_s: float = 0.3) -> bool:
 
 
 def open_stream(app_id: str = APP_ID, path: str | Path | None = None, live: bool | str = False, *,
-                recording_name: str | None = None, blueprint: Any = None, flush_s: float = 1.0) -> rr.RecordingStream:
+                recording_name: str | None = None, blueprint: Any = None,
+                flush_s: float | None = None) -> rr.RecordingStream:
     """A new ``rr.RecordingStream`` writing to ``path`` (.rrd), streaming to a live viewer, or both.
 
     ``live`` is True (rerun's default viewer address), "host:port" or a ``rerun+http://.../proxy`` URL. When no
     viewer listens there, a warning says so and only the file is written (start ``rerun`` first). With neither a
     path nor a reachable viewer the stream records into memory and is dropped. ``blueprint`` is an optional
     ``rerun.blueprint.Blueprint`` sent as the default layout. Rows are batched into chunks for up to
-    ``flush_s`` seconds (fewer, larger chunks keep files small; a live viewer lags by about that much).
+    ``flush_s`` seconds (default 1 s with a live viewer, which lags by about that much, else 5 s): each chunk
+    costs about 1.5 kB of schema, so fewer, larger chunks keep files small.
     """
     rr = _rr()
-    rec = rr.RecordingStream(app_id, batcher_config=rr.ChunkBatcherConfig(flush_tick=float(flush_s)))
+    url = live_url(live)
+    live_ok = url is not None and _viewer_reachable(url)
+    if url is not None and not live_ok:
+        where = f"recording to {path} only" if path else "not streaming"
+        warnings.warn(f"no rerun viewer listens at {url}: start one with `rerun` (or `rerun --port N`) before the "
+                      f"run; {where}", RuntimeWarning, stacklevel=2)
+    flush = float(flush_s) if flush_s is not None else (1.0 if live_ok else 5.0)
+    rec = rr.RecordingStream(app_id, batcher_config=rr.ChunkBatcherConfig(flush_tick=flush))
     sinks = []
     if path is not None:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         sinks.append(rr.FileSink(str(path)))
-    url = live_url(live)
-    if url is not None:
-        if _viewer_reachable(url):
-            sinks.append(rr.GrpcSink(url))
-        else:
-            warnings.warn(f"no rerun viewer listens at {url}: start one with `rerun` (or `rerun --port N`) "
-                          f"before the run; {'recording to ' + str(path) + ' only' if path else 'not streaming'}",
-                          RuntimeWarning, stacklevel=2)
+    if live_ok:
+        sinks.append(rr.GrpcSink(url))
     if sinks:
         rec.set_sinks(*sinks, default_blueprint=blueprint)
     else:
@@ -140,11 +144,15 @@ def close_stream(rec: rr.RecordingStream, timeout_s: float = 10.0) -> None:
     rec.disconnect()
 
 
-def set_time(rec: rr.RecordingStream, **timelines: int | float) -> None:
+def set_time(rec: rr.RecordingStream, *, reset: bool = False, **timelines: int | float | None) -> None:
     """Set the current time on several timelines: ints are sequences (step=3), floats are seconds (sim_time=0.1).
 
+    Timelines set before keep their value (rerun's rule), so a stream that alternates between kinds of rows
+    (robot states on ``state``, image pairs on ``frame``) should pass ``reset=True`` to clear the others first.
     ``None`` values are skipped, so ``set_time(rec, step=k, sim_time=t_or_None)`` is fine.
     """
+    if reset:
+        rec.reset_time()
     for name, value in timelines.items():
         if value is None:
             continue
@@ -566,3 +574,9 @@ def read_recording(path: str | Path) -> dict[str, list[dict[str, Any]]]:
     for rows in out.values():
         rows.sort(key=lambda r: (r["step"] is not None, r["step"] if r["step"] is not None else -1))
     return out
+
+
+
+__all__ = ["APP_ID", "RerunRecorder", "RunPaths", "close_stream", "live_url", "log_camera", "log_image", "log_path",
+           "log_pinhole", "log_points2d", "log_points3d", "log_pose", "log_scalar", "log_scalars", "log_series_names",
+           "log_text", "log_world", "open_stream", "read_recording", "run_blueprint", "set_time"]
