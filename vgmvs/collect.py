@@ -588,6 +588,12 @@ class _Collector:
             j = 0
             k = 1  # next frame index to come due
             replaying = n_done > 1
+
+            def advance_to(tau_target: float) -> None:
+                # dt from the robot's own clock, so a robot that rounds dt to whole physics steps stays in step
+                dt = t_start + tau_target - robot.time()
+                if dt > 0:
+                    robot.advance(dt)
             replay_start = time.perf_counter()
             while k <= n_last or pending:
                 if max_frames is not None and len(writer) >= max_frames:
@@ -597,7 +603,7 @@ class _Collector:
                     t_due = k * period
                     if t_due > tau + eps:
                         robot.command(spiral.T_w_e(t_due))
-                        robot.advance(t_due - tau)
+                        advance_to(t_due)
                         tau = t_due
                     if k >= len(writer) + len(pending):  # not written before: capture it
                         if replaying:
@@ -607,7 +613,7 @@ class _Collector:
                     k += 1
                 if tau_next > tau + eps:
                     robot.command(spiral.T_w_e(tau_next))
-                    robot.advance(tau_next - tau)
+                    advance_to(tau_next)
                 tau = tau_next
                 j += 1
                 t_now = robot.time()
