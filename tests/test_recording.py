@@ -356,3 +356,12 @@ def test_cli_run_writes_a_recording(tmp_path):
                  "--set", "record.plot=false"]) == 0
     n_rows = len((tmp_path / "out" / "steps.csv").read_text().strip().splitlines()) - 1
     assert len(_temporal(read_recording(rrd)["/" + RunPaths.TCP])) == n_rows
+
+
+@pytest.mark.skipif(shutil.which("rerun") is None, reason="the rerun CLI is not installed")
+def test_rerun_cli_verifies_the_file(kinematic_run):
+    """rerun's own `rerun rrd verify` loads and interprets the run's recording without error."""
+    _, _, path, _ = kinematic_run
+    out = subprocess.run(["rerun", "rrd", "verify", str(path)], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "verified without error" in out.stdout + out.stderr
