@@ -365,3 +365,64 @@ def test_rerun_cli_verifies_the_file(kinematic_run):
     out = subprocess.run(["rerun", "rrd", "verify", str(path)], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stdout + out.stderr
     assert "verified without error" in out.stdout + out.stderr
+
+
+def test_orb_ibvs_run_records_matched_features(tmp_path):
+    """ORB-IBVS on a rendered textured plane: every step's matched pixels (PointFeatures.uv / uv_star) are the
+    Points2D on the current image, and the feature count series equals StepRecord.n_features."""
+    pytest.importorskip("cv2")
+    synthetic = pytest.importorskip("vgmvs_ibvs.synthetic")
+    from vgmvs_ibvs.config import IbvsConfig, OrbIbvsConfig
+    from vgmvs_ibvs.controller import IbvsController
+    from vgmvs_ibvs.orb import OrbIbvsEstimator
+    from vgmvs_reference import KinematicRobot, KinematicRobotConfig
+
+    from vgmvs.config import LoopConfig
+    from vgmvs.loop import result_from_records, servo
+
+    camera = synthetic.PlaneCamera((120, 160), 150.0)
+
+    class PlaneRobot(KinematicRobot):
+        def capture(self) -> Frame:
+            frame = camera.render(self.true_T_w_c(), timestamp=self.time())
+            frame.T_w_e = self.ee_pose()
+            return frame
+
+    class Keep(OrbIbvsEstimator):
+        def __init__(self, config):
+            super().__init__(config)
+            self.seen = []
+
+        def estimate(self, frame):
+            est = super().estimate(frame)
+            self.seen.append(est)
+            return est
+
+    robot = PlaneRobot(KinematicRobotConfig())
+    T_w_c0 = synthetic.looking_down(0.2)
+    T_w_e0 = T_w_c0 @ se3.inv(robot.T_e_c)
+    robot.reset(T_w_e0)
+    reference = robot.capture()
+    est = Keep(OrbIbvsConfig())
+    est.set_reference(reference)
+    robot.reset(T_w_c0 @ se3.make(se3.rotvec_to_matrix([0.0, 0.0, 0.05]), [0.008, -0.005, 0.01])
+                @ se3.inv(robot.T_e_c))
+    loop = LoopConfig(timeout_s=0.4)
+    path = tmp_path / "ibvs.rrd"
+    rec = RerunRecorder(open_stream("ibvs", path=path), dt=1 / loop.rate_hz)
+    rec.on_reference(reference, T_w_e0)
+    reason, records = servo(robot, est, IbvsController(IbvsConfig(gain=30.0), T_e_c=robot.T_e_c, dt=rec.dt), loop,
+                            T_w_e0_true=T_w_e0, observers=[rec])
+    rec.on_end(result_from_records(reason, records, T_w_e_final=robot.ee_pose(), T_w_e0=T_w_e0, success=None,
+                                   wall_time_s=0.0, sim_time_s=0.0))
+    data = read_recording(path)
+    ok = [r for r in records if r.ok]
+    assert len(ok) >= 3 and len(est.seen) == len(records)
+    cur = {r["step"]: np.array(r["Points2D:positions"]) for r in _temporal(data["/" + RunPaths.FEATURES])}
+    des = {r["step"]: np.array(r["Points2D:positions"]) for r in _temporal(data["/" + RunPaths.FEATURES_DESIRED])}
+    assert sorted(cur) == [r.k for r in ok]
+    for r, e in zip(records, est.seen):
+        np.testing.assert_allclose(cur[r.k], e.uv, atol=1e-3)  # float32 in the file
+        np.testing.assert_allclose(des[r.k], e.uv_star, atol=1e-3)
+    counts = _values(data["/" + RunPaths.N_FEATURES], "Scalars:scalars")
+    assert counts == {r.k: [float(r.n_features)] for r in ok}
