@@ -217,7 +217,7 @@ def test_collect_kinematic_end_to_end(tmp_path, registry):
     rel = (ds.T_w_e[-1] @ ds.T_e_c)[:3, 3] - spiral.apex
     assert float(rel @ spiral.axis) == pytest.approx(0.06, abs=1e-6)
     # camera ground truth rides along and matches the label through the (error-free) mount
-    np.testing.assert_allclose(np.reshape(ds.rows[9]["T_w_c_true"], (4, 4)), ds.T_w_e[9] @ ds.T_e_c, atol=1e-6)
+    np.testing.assert_allclose(np.reshape(ds.rows[9]["T_w_c"], (4, 4)), ds.T_w_e[9] @ ds.T_e_c, atol=1e-6)
     # eq:gt_delta label, and the robot state stream is saved
     np.testing.assert_allclose(ds.label_T_ei_e0(0), np.eye(4), atol=1e-12)
     states = np.load(tmp_path / "ds" / "robot_states.npz")

@@ -8,7 +8,10 @@ the next point of the path to the non-blocking ``robot.command`` and lets ``robo
 runs on its own schedule (``camera_fps``); every image is stamped at its exposure midpoint
 (``Frame.timestamp``) and labelled with the TCP pose interpolated (SLERP + linear) between the two robot
 states around that time, on the robot's clock. Robot states are sampled at the control ticks only, never at
-the camera's instants, so the labels come from the state stream exactly as they would on hardware.
+the camera's instants, so the labels come from the state stream exactly as they would on hardware. A camera
+frame that falls inside a tick splits it (advance to the frame time, capture, advance the rest); a robot that
+rounds ``dt`` to whole physics steps captures at the first step at or after the due time instead, and the
+timestamp it reports is what counts.
 
 Everything is deterministic given the config (the jitter comes from ``spiral.seed``), which makes resuming
 simple and exact: a rerun into the same folder replays the motion from the start without capturing and
@@ -667,7 +670,7 @@ class _Collector:
             raise RuntimeError(f"internal: frame {index} would be written at position {len(writer)}")
         extra: dict[str, Any] = {}
         if frame.T_w_c is not None:  # simulation ground truth of the camera at exposure
-            extra["T_w_c_true"] = np.asarray(frame.T_w_c, dtype=np.float64).reshape(16)
+            extra["T_w_c"] = np.asarray(frame.T_w_c, dtype=np.float64).reshape(16)
         if frame.T_w_e is not None:  # the robot's own pose at exposure: measures the pairing error
             d = se3.inv(np.asarray(frame.T_w_e, dtype=np.float64)) @ T_w_e
             extra["pair_error_mm"] = se3.translation_norm(d) * 1000.0
