@@ -59,7 +59,9 @@ class KinematicRobot(Robot):
     def command(self, T_w_e_goal: np.ndarray) -> None:
         T_w_e_goal = se3.check_pose(T_w_e_goal, "T_w_e_goal")
         self._check_workspace(T_w_e_goal)
-        self._goal = T_w_e_goal.copy()
+        # nearest rotation: goals are products of estimates and poses, and a pose taken verbatim would let
+        # round-off in its rotation grow tick after tick (se3.inv assumes an orthonormal rotation)
+        self._goal = se3.make(se3.rotvec_to_matrix(se3.matrix_to_rotvec(T_w_e_goal[:3, :3])), T_w_e_goal[:3, 3])
 
     def advance(self, dt: float) -> None:
         T_e_goal = se3.inv(self._T_w_e) @ self._goal
