@@ -5,7 +5,10 @@
 this package does not import torch.
 """
 
+from vgmvs_adapters.finetune import FinetuneAdapter
+from vgmvs_adapters.finetune_config import AugmentConfig, FinetuneConfig, TrainConfig
 from vgmvs_adapters.sim3 import Sim3Adapter, Sim3Config
 from vgmvs_adapters.umeyama import DegenerateDataError, ScaleRotation, fit_scale_rotation
 
-__all__ = ["Sim3Adapter", "Sim3Config", "DegenerateDataError", "ScaleRotation", "fit_scale_rotation"]
+__all__ = ["FinetuneAdapter", "FinetuneConfig", "TrainConfig", "AugmentConfig", "Sim3Adapter", "Sim3Config",
+           "DegenerateDataError", "ScaleRotation", "fit_scale_rotation"]
