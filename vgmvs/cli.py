@@ -30,6 +30,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     overrides = list(args.overrides)
     if args.rerun:
         overrides.append(f"record.rerun={args.rerun}")
+    if getattr(args, "rerun_live", None):  # quoted: YAML would read 1:20 as a base-60 number
+        overrides.append("record.rerun_live=true" if args.rerun_live is True
+                         else f"record.rerun_live='{args.rerun_live}'")
     cfg = load_run_config(args.config, overrides)
     parts = build_components(cfg, source=args.config)
     try:
@@ -101,6 +104,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run_args(p)
     p.add_argument("--out", default="runs/latest", help="output folder (default: runs/latest)")
     p.add_argument("--rerun", default=None, metavar="PATH", help="write a rerun recording (.rrd)")
+    p.add_argument("--rerun-live", nargs="?", const=True, default=None, metavar="HOST:PORT",
+                   help="also stream to a running rerun viewer (default address 127.0.0.1:9876)")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("validate", help="check a run config without running it")
