@@ -426,3 +426,15 @@ def test_orb_ibvs_run_records_matched_features(tmp_path):
         np.testing.assert_allclose(des[r.k], e.uv_star, atol=1e-3)
     counts = _values(data["/" + RunPaths.N_FEATURES], "Scalars:scalars")
     assert counts == {r.k: [float(r.n_features)] for r in ok}
+
+
+def test_cli_rerun_live_flag(tmp_path):
+    """`--rerun-live HOST:PORT` reaches record.rerun_live (quoted, so YAML does not read it as a number)."""
+    from vgmvs.cli import main
+
+    port = _free_port()
+    rrd = tmp_path / "out.rrd"
+    with pytest.warns(RuntimeWarning, match=f"127.0.0.1:{port}/proxy"):
+        assert main(["run", str(CONFIG), "--rerun", str(rrd), "--rerun-live", f"127.0.0.1:{port}",
+                     "--out", str(tmp_path / "out"), "--set", "record.plot=false"]) == 0
+    assert rrd.stat().st_size > 0
