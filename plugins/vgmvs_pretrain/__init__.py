@@ -1,0 +1,1 @@
+"""Scale-normalised pre-training of a small VGGT-Ω on procedurally randomised PyBullet tabletops (not the task scenes)."""

@@ -1,0 +1,116 @@
+"""`vgmvs pretrain`: render random scenes, train a small VGGT-Ω, evaluate it on unseen scenes."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+VAL_SEED_OFFSET = 1_000_003  # held-out scenes come from another seed: never seen in training
+
+
+def _split_cfg(cfg, split: str):
+    if split == "train":
+        return cfg.data
+    return cfg.data.model_copy(update={"seed": cfg.data.seed + VAL_SEED_OFFSET})
+
+
+def _generate_range(args: tuple) -> int:
+    cfg_json, split, out, first, count, progress = args
+    from vgmvs_pretrain.config import PretrainConfig
+    from vgmvs_pretrain.datagen import generate
+
+    cfg = PretrainConfig.model_validate_json(cfg_json)
+    generate(_split_cfg(cfg, split), Path(out), first, count, progress=progress)
+    return count
+
+
+def generate_all(cfg, data_dir: Path, workers: int) -> float:
+    """Render every missing train/val shard with ``workers`` processes; return wall seconds."""
+    import multiprocessing as mp
+
+    t0 = time.perf_counter()
+    jobs = []
+    for split, n in (("train", cfg.data.train_scenes), ("val", cfg.data.val_scenes)):
+        per = -(-n // workers)
+        for w in range(workers):
+            first, count = w * per, min(per, n - w * per)
+            if count > 0:
+                jobs.append((cfg.model_dump_json(), split, str(data_dir / split), first, count, w == 0))
+    if workers == 1:
+        for job in jobs:
+            _generate_range(job)
+    else:
+        with mp.get_context("spawn").Pool(workers) as pool:
+            pool.map(_generate_range, jobs)
+    return time.perf_counter() - t0
+
+
+def cmd_data(args) -> int:
+    from vgmvs_pretrain.config import load_pretrain_config
+
+    cfg = load_pretrain_config(args.config, args.overrides)
+    seconds = generate_all(cfg, Path(args.out) / "data", args.workers)
+    print(f"shards ready in {Path(args.out) / 'data'} ({seconds:.0f} s)")
+    return 0
+
+
+def cmd_run(args) -> int:
+    from vgmvs_pretrain.config import load_pretrain_config
+    from vgmvs_pretrain.train import train
+
+    cfg = load_pretrain_config(args.config, args.overrides)
+    out = Path(args.out)
+    seconds = generate_all(cfg, out / "data", args.workers)
+    print(f"data: {cfg.data.train_scenes} train + {cfg.data.val_scenes} held-out scenes x "
+          f"{cfg.data.views_per_scene} views ({seconds:.0f} s)")
+    summary = train(cfg, out / "data", out)
+    summary["data_seconds"] = seconds
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(json.dumps(summary["held_out"], indent=2))
+    print(f"weights: {out / 'model.safetensors'}")
+    return 0
+
+
+def cmd_eval(args) -> int:
+    import torch
+    from vgmvs_vggt import load_checkpoint
+
+    from vgmvs_pretrain.config import load_pretrain_config
+    from vgmvs_pretrain.datagen import shard_path
+    from vgmvs_pretrain.train import PairData, evaluate
+
+    cfg = load_pretrain_config(args.config, args.overrides)
+    data_dir = Path(args.data)
+    generate_all(cfg.model_copy(update={"data": cfg.data.model_copy(update={"train_scenes": 1})}), data_dir,
+                 args.workers)
+    val = PairData([shard_path(data_dir / "val", i) for i in range(cfg.data.val_scenes)])
+    model = load_checkpoint(args.weights)
+    result = evaluate(torch, model, val)
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("pretrain", help="pre-train a small VGGT-Ω on random PyBullet scenes")
+    sub = p.add_subparsers(dest="pretrain_command", required=True)
+
+    def common(q: argparse.ArgumentParser) -> None:
+        q.add_argument("config", nargs="?", default=None, help="pretrain config YAML (default: built-in)")
+        q.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+        q.add_argument("--workers", type=int, default=2, help="processes rendering scenes")
+
+    q = sub.add_parser("run", help="render data (resumable) and train (resumable) into --out")
+    common(q)
+    q.add_argument("--out", required=True, help="output folder: data/, checkpoint.pt, model.safetensors, logs")
+    q.set_defaults(func=cmd_run)
+    q = sub.add_parser("data", help="only render the scenes")
+    common(q)
+    q.add_argument("--out", required=True)
+    q.set_defaults(func=cmd_data)
+    q = sub.add_parser("eval", help="held-out accuracy of a weights file on unseen random scenes")
+    common(q)
+    q.add_argument("--weights", required=True, help="model .safetensors")
+    q.add_argument("--data", required=True, help="folder for the held-out shards (rendered if missing)")
+    q.set_defaults(func=cmd_eval)

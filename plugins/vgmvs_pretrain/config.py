@@ -1,0 +1,75 @@
+"""Pre-training configuration (pydantic only: no torch or pybullet import here)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field
+
+from vgmvs.config import ConfigError, format_validation_error
+
+try:
+    from vgmvs_pybullet.config import CameraConfig
+except ImportError:  # pragma: no cover - the pybullet plugin ships with vgmvs
+    CameraConfig = None  # type: ignore[assignment]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class DataConfig(_Strict):
+    """Random scenes rendered for pre-training."""
+
+    seed: int = 0  # shard k is a function of (seed, k) only
+    train_scenes: int = Field(1500, ge=1)  # shards 0 .. train_scenes-1
+    val_scenes: int = Field(100, ge=1)  # held-out shards, generated with seed + 1_000_003 (unseen scenes)
+    views_per_scene: int = Field(12, ge=2)  # rendered views per scene; training pairs are drawn among them
+    model_hw: tuple[int, int] = (128, 160)  # images are stored at the model input size (H, W), multiples of 16
+    camera: CameraConfig = CameraConfig(height=240, width=320, depth=True)  # the simulator's wrist camera
+
+
+class TrainConfig(_Strict):
+    """Optimisation of the whole model (aggregator and camera head) from random initialisation."""
+
+    preset: str = "vggt_omega_small"  # vgmvs_vggt preset
+    init_seed: int = 0
+    seed: int = 0  # pair sampling and shuffling
+    batch_size: int = Field(16, ge=1)
+    lr: float = Field(4e-4, gt=0)  # AdamW peak learning rate
+    weight_decay: float = Field(0.05, ge=0)
+    warmup_steps: int = Field(200, ge=0)
+    max_steps: int = Field(20000, ge=1)  # the cosine schedule's length
+    time_budget_min: float = Field(60.0, gt=0)  # stop (and save) after this much training wall time
+    grad_clip: float = Field(1.0, gt=0)
+    p_anchor_reference: float = Field(0.6, ge=0, le=1)  # pairs whose reference is the scene's anchor view
+    p_identity: float = Field(0.02, ge=0, le=1)  # pairs of a view with itself (label: identity)
+    loss_t_weight: float = Field(1.0, ge=0)  # L1 on the normalised translation
+    loss_q_weight: float = Field(1.0, ge=0)  # sign-invariant L1 on the unit quaternion
+    loss_fov_weight: float = Field(0.1, ge=0)  # L1 on both fields of view
+    checkpoint_every: int = Field(200, ge=1)  # steps between resumable checkpoints
+    eval_every: int = Field(1000, ge=1)  # steps between held-out evaluations
+    threads: int | None = Field(None, ge=1)  # torch CPU threads (None: torch default)
+
+
+class PretrainConfig(_Strict):
+    data: DataConfig = DataConfig()
+    train: TrainConfig = TrainConfig()
+
+
+def load_pretrain_config(path: str | Path | None, overrides: list[str] | None = None) -> PretrainConfig:
+    from pydantic import ValidationError
+
+    from vgmvs.config import apply_overrides, load_yaml
+
+    data = load_yaml(path) if path is not None else {}
+    data = apply_overrides(data, overrides or [])
+    try:
+        return PretrainConfig.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(format_validation_error(str(path or "<defaults>"), "", err)) from None
+
+
+def dump(cfg: PretrainConfig) -> str:
+    return yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False)
