@@ -1,1 +1,1 @@
-"""Scale-normalised pre-training of a small VGGT-Ω on procedurally randomised PyBullet tabletops (not the task scenes)."""
+"""Scale-normalised pre-training of a small VGGT-Ω on randomised PyBullet tabletops (not the task scenes)."""

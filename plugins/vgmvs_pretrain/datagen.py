@@ -60,7 +60,8 @@ def generate_shard(client: int, renderer_factory, cfg: DataConfig, index: int, o
         images.append(resize_like_estimator(rgb, tuple(cfg.model_hw)))
     tmp = path.with_suffix(".tmp.npz")
     np.savez_compressed(tmp, images=np.stack(images), T_w_c=np.stack(views), scale=np.array(scales),
-                        K=renderer.K, render_hw=np.array(rgb.shape[:2]), look_at=look_at, table_texture=info.table_texture)
+                        K=renderer.K, render_hw=np.array(rgb.shape[:2]), look_at=look_at,
+                        table_texture=info.table_texture)
     os.replace(tmp, path)  # atomic: an interrupted run never leaves half a shard
     return path
 

@@ -18,7 +18,8 @@ from vgmvs.perturbation import sample_direction_in_cone, sample_start_camera
 VIEW_MIX = {"near": 0.3, "small": 0.45, "large": 0.25}
 
 
-def sample_anchor(rng: np.random.Generator, distance_m: tuple[float, float] = (0.08, 0.35)) -> tuple[np.ndarray, np.ndarray]:
+def sample_anchor(rng: np.random.Generator,
+                  distance_m: tuple[float, float] = (0.08, 0.35)) -> tuple[np.ndarray, np.ndarray]:
     """(T_w_c anchor, look-at point): above the table, looking at a point near its centre, random roll."""
     look_at = np.array([*rng.uniform(-0.05, 0.05, 2), 0.0])
     direction = sample_direction_in_cone(np.array([0.0, 0.0, 1.0]), math.radians(40.0), rng)
