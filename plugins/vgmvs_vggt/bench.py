@@ -1,0 +1,104 @@
+"""Latency of one servo step (reference cached) and of an uncached pair, for a preset with random weights.
+
+Latency does not depend on the weights, so no checkpoint is needed. A "step" is exactly what the servo loop
+calls: ``estimator.estimate(frame)`` on a uint8 image of the given size (preprocessing included).
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+from typing import Any
+
+import numpy as np
+
+
+def _stats(ms: list[float]) -> dict[str, float]:
+    a = np.asarray(ms)
+    return {"median_ms": float(np.median(a)), "p90_ms": float(np.percentile(a, 90)), "min_ms": float(a.min())}
+
+
+def bench(
+    preset: str = "vggt_omega_small",
+    height: int = 240,
+    width: int = 320,
+    iters: int = 20,
+    warmup: int = 3,
+    device: str = "auto",
+    threads: int | None = None,
+    dtype: str = "float32",
+    autocast: str = "bf16",
+) -> dict[str, Any]:
+    """Run the benchmark; returns a JSON-friendly dict (see ``format_report``)."""
+    import torch
+
+    from vgmvs.types import Frame
+
+    from .config import preset as get_preset
+    from .estimator import VggtEstimator, VggtOmegaEstimator
+    from .estimator_config import VggtOmegaConfig
+
+    variant = get_preset(preset).variant
+    cls = VggtOmegaEstimator if variant == "vggt_omega" else VggtEstimator
+    cfg = VggtOmegaConfig(
+        preset=preset, allow_random_weights=True, device=device, threads=threads, dtype=dtype, autocast=autocast
+    )
+    est = cls(cfg)
+    rng = np.random.default_rng(0)
+    K = np.array([[width, 0, width / 2], [0, width, height / 2], [0, 0, 1.0]])
+    frames = [
+        Frame(rgb=rng.integers(0, 256, size=(height, width, 3), dtype=np.uint8), K=K, timestamp=float(i))
+        for i in range(4)
+    ]
+    sync = torch.cuda.synchronize if est.device.type == "cuda" else (lambda: None)
+
+    def timed(fn) -> list[float]:
+        out = []
+        for i in range(warmup + iters):
+            sync()
+            t0 = time.perf_counter()
+            fn(i)
+            sync()
+            if i >= warmup:
+                out.append((time.perf_counter() - t0) * 1000.0)
+        return out
+
+    t0 = time.perf_counter()
+    est.set_reference(frames[0])
+    sync()
+    ref_ms = (time.perf_counter() - t0) * 1000.0
+    cached = timed(lambda i: est.estimate(frames[1 + i % 3]))
+    uncached = timed(lambda i: est.estimate_pair(frames[0].rgb, frames[1 + i % 3].rgb))
+    c, u = _stats(cached), _stats(uncached)
+    return {
+        "preset": preset,
+        "variant": variant,
+        "input_hw": [height, width],
+        "model_hw": list(est.input_hw),
+        "parameters": sum(p.numel() for p in est.model.parameters()),
+        "iters": iters,
+        "step_cached": c,
+        "pair_uncached": u,
+        "cached_over_uncached": c["median_ms"] / u["median_ms"],
+        "set_reference_ms": ref_ms,
+        "torch": torch.__version__,
+        "device": str(est.device) + (f" ({torch.cuda.get_device_name(est.device)})" if est.device.type == "cuda" else
+                                     f" ({platform.processor() or platform.machine()})"),
+        "threads": torch.get_num_threads(),
+        "dtype": dtype,
+        "autocast": autocast if est.device.type == "cuda" else "none",
+    }
+
+
+def format_report(r: dict[str, Any]) -> str:
+    c, u = r["step_cached"], r["pair_uncached"]
+    return "\n".join([
+        f"preset {r['preset']} ({r['variant']}, {r['parameters'] / 1e6:.2f} M params), input {r['input_hw'][0]}x"
+        f"{r['input_hw'][1]} -> model {r['model_hw'][0]}x{r['model_hw'][1]}, {r['iters']} iters",
+        f"  servo step, reference cached: median {c['median_ms']:.2f} ms  p90 {c['p90_ms']:.2f} ms "
+        f"({1000.0 / c['median_ms']:.1f} Hz)",
+        f"  uncached pair:                median {u['median_ms']:.2f} ms  p90 {u['p90_ms']:.2f} ms",
+        f"  cached / uncached: {r['cached_over_uncached']:.3f}   set_reference: {r['set_reference_ms']:.1f} ms",
+        f"  torch {r['torch']}, device {r['device']}, threads {r['threads']}, dtype {r['dtype']}, "
+        f"autocast {r['autocast']}",
+    ])
