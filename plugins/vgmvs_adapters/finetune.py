@@ -62,8 +62,11 @@ class FinetuneAdapter(MetricAdapter):
         cfg = getattr(estimator, "config", None)
         trained = self.meta.get("estimator", {})
         for key in _MUST_MATCH:
-            if cfg is not None and hasattr(cfg, key) and key in trained and trained[key] is not None \
-                    and getattr(cfg, key) != trained[key]:
+            if cfg is None or not hasattr(cfg, key) or key not in trained:
+                continue
+            if key == "preset" and (trained[key] is None or getattr(cfg, key) is None):
+                continue  # detected from the checkpoint; the strict head load checks the shapes
+            if getattr(cfg, key) != trained[key]:
                 raise ValueError(f"{self.config.path}: trained with estimator {key}={trained[key]!r}, this estimator "
                                  f"has {key}={getattr(cfg, key)!r}; use the same value as in training")
         if hasattr(estimator, "load_camera_head"):

@@ -82,8 +82,7 @@ def cmd_adapt(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(subparsers: Any) -> None:
-    p = subparsers.add_parser("adapt", help="fit a metric adapter (sim3) or fine-tune the camera head (finetune)")
+def _add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", help="adapt config (YAML with estimator and adapter sections)")
     p.add_argument("--dataset", required=True, help="dataset folder written by `vgmvs collect`")
     p.add_argument("--out", required=True, help="output file: sim3 JSON, or the fine-tuned .safetensors artifact")
@@ -92,3 +91,25 @@ def register(subparsers: Any) -> None:
     p.add_argument("--work", default=None, help="finetune: folder for checkpoints and logs (default: OUT + '.work')")
     p.add_argument("--no-resume", action="store_true", help="finetune: start over even if a checkpoint exists")
     p.set_defaults(func=cmd_adapt)
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser("adapt", help="fit a metric adapter (sim3) or fine-tune the camera head (finetune)")
+    _add_args(p)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m vgmvs.commands.adapt CONFIG ...``: the same command without the other subcommands
+    (``torchrun ... -m vgmvs.commands.adapt`` or ``torchrun ... -m vgmvs.cli adapt`` both work)."""
+    parser = argparse.ArgumentParser(prog="vgmvs adapt", description=__doc__.split("\n")[0])
+    _add_args(parser)
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (ConfigError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -73,3 +73,22 @@ def adapt_cli(argv: list[str]) -> int:
     adapt.register(parser.add_subparsers(dest="command", required=True))
     args = parser.parse_args(argv)
     return int(args.func(args) or 0)
+
+
+def finetune_config(path: Path, *, augment: dict | None = None, **train) -> Path:
+    """A tiny fine-tuning config: vggt_omega_tiny with random weights on CPU, a few short epochs."""
+    import yaml
+
+    t = {"epochs": 2, "batch_size": 4, "steps_per_epoch": 2, "warmup_epochs": 1, "lr": 1e-3, "val_fraction": 0.25,
+         "val_block": 3, "progress": False, "threads": 1, **train}
+    cfg = {"estimator": {"type": "vggt_omega", "preset": "vggt_omega_tiny", "allow_random_weights": True,
+                         "device": "cpu", "threads": 1},
+           "adapter": {"type": "finetune", "train": t, **({"augment": augment} if augment is not None else {})}}
+    path.write_text(yaml.safe_dump(cfg))
+    return path
+
+
+def read_head(path: Path) -> dict:
+    from safetensors.torch import load_file
+
+    return load_file(str(path))
