@@ -1,0 +1,66 @@
+"""Hot-path rotation helpers for the 240 Hz controller (scipy's Rotation costs ~0.5 ms a call there).
+
+Same conventions as vgmvs.se3 (XYZW quaternions, rotation vectors in radians); se3 stays the reference and
+the tests compare against it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from vgmvs import se3
+
+
+def quat_xyzw_to_matrix(q) -> np.ndarray:
+    x, y, z, w = q
+    n = x * x + y * y + z * z + w * w
+    s = 2.0 / n
+    return np.array([
+        [1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)],
+        [s * (x * y + z * w), 1 - s * (x * x + z * z), s * (y * z - x * w)],
+        [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y)],
+    ])
+
+
+def pose(position, q_xyzw) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = quat_xyzw_to_matrix(q_xyzw)
+    T[:3, 3] = position
+    return T
+
+
+def rotvec(R: np.ndarray) -> np.ndarray:
+    """SO(3) logarithm as a rotation vector; exact near 0, falls back to scipy near pi."""
+    v = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    s = float(np.linalg.norm(v))
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    theta = math.atan2(s, c)
+    if theta > 3.0:
+        return se3.matrix_to_rotvec(R)
+    if s < 1e-12:
+        return v
+    return v * (theta / s)
+
+
+def rot(rv: np.ndarray) -> np.ndarray:
+    """Rodrigues: rotation vector -> matrix."""
+    theta = float(np.linalg.norm(rv))
+    if theta < 1e-12:
+        return np.eye(3)
+    k = rv / theta
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + math.sin(theta) * K + (1.0 - math.cos(theta)) * (K @ K)
+
+
+def inv(T: np.ndarray) -> np.ndarray:
+    return se3.inv(T)
+
+
+def scale_motion(T: np.ndarray, factor: float) -> np.ndarray:
+    """Like se3.scale_motion: rotation vector and translation both times factor."""
+    out = np.eye(4)
+    out[:3, :3] = rot(rotvec(T[:3, :3]) * factor)
+    out[:3, 3] = T[:3, 3] * factor
+    return out
