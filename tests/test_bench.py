@@ -1,0 +1,262 @@
+"""`vgmvs bench`: metric definitions, the trial plan and its seeds, outputs, resume after a kill."""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from vgmvs.bench import (
+    BenchConfig,
+    best_flags,
+    cell_metrics,
+    load_bench_config,
+    parse_bench_config,
+    plan_trials,
+    run_bench,
+    strip_timing,
+)
+from vgmvs.bench.engine import ABORT_ENV, LOG_NAME
+from vgmvs.bench.report import table_markdown
+from vgmvs.config import ConfigError
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _rec(converged, e_t, e_R, iters, success=None, reason=None):
+    return {"converged": converged, "reason": reason or ("converged" if converged else "timeout"), "e_t_mm": e_t,
+            "e_R_deg": e_R, "iterations": iters, "success": success}
+
+
+def test_metrics_average_over_converged_trials_and_rate_over_all():
+    """Conv. and Success over all trials; e_t, e_R, Iter. (mean, median, p90) over converged trials only."""
+    trials = [
+        _rec(True, 1.0, 0.5, 10, success=True),
+        _rec(True, 3.0, 1.5, 30, success=False),
+        _rec(False, 100.0, 20.0, 1800, success=False, reason="timeout"),  # must not enter the averages
+        _rec(False, 50.0, 9.0, 7, success=False, reason="collision"),
+    ]
+    m = cell_metrics(trials)
+    assert m["trials"] == 4 and m["converged"] == 2
+    assert m["conv_rate"] == pytest.approx(50.0)
+    assert m["e_t_mm"] == pytest.approx(2.0) and m["e_R_deg"] == pytest.approx(1.0)
+    assert m["iterations"] == pytest.approx(20.0)
+    assert m["success_rate"] == pytest.approx(25.0)  # 1 of 4, the non-converged count as failed tasks
+    assert m["e_t_mm_median"] == pytest.approx(2.0) and m["e_t_mm_p90"] == pytest.approx(2.8)
+    assert m["e_R_deg_p90"] == pytest.approx(1.4)
+    assert m["reasons"] == {"collision": 1, "converged": 2, "timeout": 1}
+
+
+def test_metrics_without_converged_trials_or_task_check():
+    """No converged trial: errors and iterations are not measured (None), the rate is 0; no task check: None."""
+    m = cell_metrics([_rec(False, 5.0, 1.0, 12), _rec(False, 6.0, 1.0, 13)])
+    assert m["conv_rate"] == 0.0
+    assert m["e_t_mm"] is None and m["e_R_deg"] is None and m["iterations"] is None and m["e_t_mm_p90"] is None
+    assert m["success_rate"] is None
+
+
+def test_wall_time_per_step_is_weighted_by_steps():
+    a, b = _rec(True, 1, 1, 10), _rec(True, 1, 1, 30)
+    a["timing"] = {"steps": 10, "ms_per_step_mean": 2.0}
+    b["timing"] = {"steps": 30, "ms_per_step_mean": 6.0}
+    assert cell_metrics([a, b])["timing"]["ms_per_step_mean"] == pytest.approx(5.0)
+
+
+def test_best_flags_follow_direction_ties_and_rounding():
+    cells = [
+        {"conv_rate": 100.0, "e_t_mm": 0.951, "e_R_deg": 0.45, "iterations": 26.64, "success_rate": None},
+        {"conv_rate": 100.0, "e_t_mm": 0.949, "e_R_deg": 1.04, "iterations": 23.0, "success_rate": None},
+        {"conv_rate": 46.0, "e_t_mm": 32.97, "e_R_deg": 6.47, "iterations": 140.1, "success_rate": None},
+    ]
+    flags = best_flags(cells)
+    assert [f["conv_rate"] for f in flags] == [True, True, False]  # tie: both bold
+    assert [f["e_t_mm"] for f in flags] == [True, True, False]  # 0.95 == 0.95 as printed
+    assert [f["e_R_deg"] for f in flags] == [True, False, False]
+    assert [f["iterations"] for f in flags] == [False, True, False]  # fewer is better
+    assert "success_rate" not in flags[0]  # not measured: nothing is bold
+
+
+def _bench_dict(trials=3, **extra):
+    doc = {
+        "name": "test bench",
+        "seed": 7,
+        "loop": {"tau_t_mm": 0.3, "tau_R_deg": 0.3},
+        "settings": {"small": {"label": "Small", "perturbation": "small", "trials": trials},
+                     "large": {"label": "Large", "perturbation": "large", "trials": trials}},
+        "methods": {
+            "exact": {"label": "Oracle", "weights": "ground truth", "estimator": {"type": "oracle"}},
+            "noisy": {"label": "Oracle + noise", "weights": "ground truth + noise",
+                      "estimator": {"type": "oracle", "translation_noise_mm": 0.05, "rotation_noise_deg": 0.02}},
+            "slow": {"label": "Never converges", "estimator": {"type": "oracle", "scale": 0.02},
+                     "loop": {"timeout_s": 0.3}},
+        },
+        "tasks": {"kin": {"label": "Kinematic", "scene": {"type": "kinematic_scene"}, "robot": {"type": "kinematic"},
+                          "settings": ["small", "large"], "methods": ["exact", "noisy", "slow"]}},
+        "plot": {"task": "kin", "setting": "large", "trial": 0},
+    }
+    doc.update(extra)
+    return doc
+
+
+def test_plan_gives_every_method_the_same_seeds(registry):
+    """Seeds depend on (task, setting, index) only; the estimator's own seed follows the trial seed."""
+    bench = parse_bench_config(_bench_dict(trials=3))
+    plan = plan_trials(bench, registry)
+    assert len(plan) == 2 * 3 * 3
+    by = {(t.setting, t.method, t.index): t for t in plan}
+    for setting in ("small", "large"):
+        for i in range(3):
+            seeds = {by[(setting, m, i)].seed for m in ("exact", "noisy", "slow")}
+            assert len(seeds) == 1
+            assert by[(setting, "noisy", i)].run["estimator"]["seed"] == by[(setting, "noisy", i)].seed
+    assert len({t.seed for t in plan}) == 6  # distinct across settings and trials
+    t = by[("large", "slow", 1)]
+    assert t.run["trial"] == {"perturbation": "large", "seed": t.seed, "setting": "none"}
+    assert t.run["loop"] == {"tau_t_mm": 0.3, "tau_R_deg": 0.3, "timeout_s": 0.3}  # bench loop + method loop
+    assert len(plan_trials(bench, registry, trials=1, methods=["exact"])) == 2
+
+
+def test_plan_substitutes_task_and_applies_overrides(registry):
+    doc = _bench_dict(trials=1)
+    doc["methods"]["exact"]["estimator"]["translation_bias_mm"] = [0.0, 0.0, 0.0]
+    doc["methods"]["exact"]["weights"] = "artifacts/{task}/sim3.json"
+    doc["tasks"]["kin"]["overrides"] = {"noisy": {"estimator": {"translation_noise_mm": 0.5}, "loop": {"rate_hz": 10}}}
+    plan = plan_trials(parse_bench_config(doc), registry)
+    noisy = next(t for t in plan if t.method == "noisy")
+    assert noisy.run["estimator"]["translation_noise_mm"] == 0.5 and noisy.run["loop"]["rate_hz"] == 10
+    assert noisy.run["estimator"]["rotation_noise_deg"] == 0.02  # the rest of the method is kept
+
+
+def test_bad_bench_configs_fail_clearly(registry):
+    doc = _bench_dict()
+    doc["tasks"]["kin"]["methods"].append("missing")
+    with pytest.raises(ConfigError, match="unknown method 'missing'"):
+        parse_bench_config(doc)
+    doc = _bench_dict()
+    doc["methods"]["exact"]["estimator"] = {"type": "no_such_estimator"}
+    with pytest.raises(ConfigError, match="no_such_estimator.*available estimators: .*oracle"):
+        plan_trials(parse_bench_config(doc), registry)
+    doc = _bench_dict()
+    doc["methods"]["noisy"]["estimator"]["noise"] = 1
+    with pytest.raises(ConfigError, match="methods.noisy.*estimator.noise: unknown field"):
+        plan_trials(parse_bench_config(doc), registry)
+    with pytest.raises(ConfigError, match="--methods: unknown method 'nope'"):
+        plan_trials(parse_bench_config(_bench_dict()), registry, methods=["nope"])
+
+
+def test_bench_outputs_on_the_kinematic_robot(tmp_path):
+    """A small bench: table, csv, results with start poses and step files, plots, README; metrics from records."""
+    bench = parse_bench_config(_bench_dict(trials=2))
+    out = run_bench(bench, tmp_path, command="vgmvs bench test.yaml")
+    doc = json.loads((tmp_path / "results.json").read_text())
+    assert doc["complete"] and len(doc["trials"]) == 12 and len(doc["cells"]) == 6
+    trials = {t["id"]: t for t in doc["trials"]}
+    for setting in ("small", "large"):
+        for i in range(2):
+            starts = [np.array(trials[f"kin/{setting}/{m}/{i}"]["start"]["T_w_e"]) for m in ("exact", "noisy")]
+            np.testing.assert_allclose(starts[0], starts[1], atol=1e-12)  # same start pose for every method
+            exact = trials[f"kin/{setting}/exact/{i}"]
+            assert exact["reason"] == "converged" and exact["e_t_mm"] < 0.3 and exact["e_R_deg"] < 0.3
+            assert trials[f"kin/{setting}/slow/{i}"]["reason"] == "timeout"
+            rows = list(csv.DictReader(open(tmp_path / exact["steps"])))
+            assert len(rows) == exact["iterations"]
+    for cell in doc["cells"]:
+        mine = [t for t in doc["trials"] if (t["setting"], t["method"]) == (cell["setting"], cell["method"])]
+        assert strip_timing(cell_metrics(mine)) == strip_timing({k: cell[k] for k in cell_metrics(mine)})
+    slow = next(c for c in doc["cells"] if c["method"] == "slow")
+    assert slow["conv_rate"] == 0.0 and slow["e_t_mm"] is None
+    table = (tmp_path / "table.md").read_text()
+    assert "| Kinematic | Init. pose pert. | Small | Oracle | **100** |" in table
+    assert "| Never converges | 0 | -- | -- | -- |" in table
+    assert len(list(csv.DictReader(open(tmp_path / "table.csv")))) == 6
+    assert out.plots == ["fig3_kin_large.png"] and (tmp_path / "fig3_kin_large.png").stat().st_size > 10_000
+    readme = (tmp_path / "README.md").read_text()
+    assert "vgmvs bench test.yaml" in readme and "ground truth + noise" in readme and "numpy" in readme
+
+
+def test_table_layout_writes_group_names_once():
+    bench = parse_bench_config(_bench_dict(trials=1))
+    base = {"trials": 1, "conv_rate": 100.0, "e_t_mm": 1.0, "e_R_deg": 1.0, "iterations": 3.0, "success_rate": None,
+            "e_t_mm_median": 1.0, "e_t_mm_p90": 1.0, "e_R_deg_median": 1.0, "e_R_deg_p90": 1.0, "reasons": {},
+            "timing": {"ms_per_step_mean": 1.0}, "best": {}}
+    cells = [{**base, "task": "kin", "setting": s, "method": m, "task_label": "Kinematic", "eval_type": "Init.",
+              "setting_label": s.title(), "method_label": m} for s in ("small", "large") for m in ("a", "b")]
+    rows = [r for r in table_markdown(bench, cells).splitlines() if r.startswith("| ")][1:5]
+    assert rows[0].startswith("| Kinematic | Init. | Small | a |")
+    assert rows[1].startswith("|  |  |  | b |")
+    assert rows[2].startswith("|  |  | Large | a |")
+
+
+def _write_yaml(path: Path, doc) -> Path:
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def test_killed_bench_resumes_to_the_same_results(tmp_path):
+    """Kill the bench (two workers) after 4 trials, tear the log's last line, resume: same results.json."""
+    doc = _bench_dict(trials=3)
+    doc["tasks"]["kin"]["methods"] = ["exact", "noisy"]
+    cfg = _write_yaml(tmp_path / "bench.yaml", doc)
+
+    full = tmp_path / "full"
+    run_bench(cfg, full)
+
+    part = tmp_path / "part"
+    env = {**os.environ, ABORT_ENV: "4"}
+    with open(tmp_path / "killed.log", "w") as log:
+        proc = subprocess.run([sys.executable, "-m", "vgmvs.cli", "bench", str(cfg), "--out", str(part),
+                               "--workers", "2", "--no-progress"], env=env, stdout=log, stderr=log, timeout=120)
+    assert proc.returncode == 137, (tmp_path / "killed.log").read_text()
+    lines = (part / LOG_NAME).read_text().splitlines()
+    assert len(lines) == 4 and not (part / "results.json").exists()
+    with open(part / LOG_NAME, "a") as f:
+        f.write('{"id": "kin/large/noisy/2", "reas')  # killed while writing a line
+
+    resumed = run_bench(cfg, part, resume=True)
+    assert resumed.ran == 12 - 4
+    a = json.loads((full / "results.json").read_text())
+    b = json.loads((part / "results.json").read_text())
+    assert strip_timing(a) == strip_timing(b)
+    main_table = [(d / "table.md").read_text().split("## Spread")[0] for d in (full, part)]  # no wall times
+    assert main_table[0] == main_table[1]
+
+
+def test_resume_refuses_a_changed_config_and_fresh_run_refuses_a_used_dir(tmp_path):
+    doc = _bench_dict(trials=1)
+    doc["tasks"]["kin"]["methods"] = ["exact"]
+    doc["tasks"]["kin"]["settings"] = ["small"]
+    run_bench(parse_bench_config(doc), tmp_path)
+    with pytest.raises(ConfigError, match="already holds a bench.*--resume"):
+        run_bench(parse_bench_config(doc), tmp_path)
+    again = run_bench(parse_bench_config(doc), tmp_path, resume=True)
+    assert again.ran == 0 and again.results["complete"]
+    changed = json.loads(json.dumps(doc))
+    changed["methods"]["exact"]["estimator"]["translation_noise_mm"] = 0.1
+    with pytest.raises(ConfigError, match=r"different config.*methods\.exact\.estimator\.translation_noise_mm"):
+        run_bench(parse_bench_config(changed), tmp_path, resume=True)
+    with pytest.raises(ConfigError, match="plan changed"):
+        run_bench(parse_bench_config(doc), tmp_path, resume=True, trials=2)
+    with pytest.raises(ConfigError, match="no bench to resume"):
+        run_bench(parse_bench_config(doc), tmp_path / "empty", resume=True)
+
+
+def test_cli_bench_and_shipped_configs(tmp_path, capsys, registry):
+    """`vgmvs bench` runs the shipped kinematic config; every shipped bench config parses."""
+    from vgmvs.cli import main
+
+    rc = main(["bench", str(ROOT / "configs/bench/kinematic.yaml"), "--trials", "1", "--out", str(tmp_path / "k"),
+               "--no-progress", "--publish", str(tmp_path / "pub")])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "| Kinematic |" in out and "trials run" in out
+    assert {p.name for p in (tmp_path / "pub").iterdir()} == {"table.md", "table.csv", "README.md",
+                                                              "fig3_kinematic_large.png"}
+    assert main(["bench", str(ROOT / "configs/bench/kinematic.yaml"), "--out", str(tmp_path / "k")]) == 2
+    for path in sorted((ROOT / "configs/bench").glob("*.yaml")):
+        bench = load_bench_config(path)
+        assert isinstance(bench, BenchConfig) and bench.tasks

@@ -1,0 +1,176 @@
+"""Runs one planned trial in a (worker) process, reusing components across the trials of a (task, method).
+
+Building a simulator world or loading a model per trial is slow, so a worker keeps the components of the
+(task, method) it last ran, with the reference captured once at the scene's target (deterministic, so every
+worker captures the same image). What a trial may change is put back by the runner: the robot is reset to the
+trial's start pose, the scene's disturbance is applied from the trial's seed, the controller is built fresh.
+An estimator whose config has a ``seed`` gets the trial seed and is rebuilt for that trial, so its noise does
+not depend on which trials the worker ran before (a resumed bench gives the same results).
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import sys
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vgmvs.bench.config import TrialSpec
+from vgmvs.config import RunConfig, resolve_component
+from vgmvs.plugins import default_registry
+from vgmvs.runner import Components, build_components, capture_reference, make_observers, run_trial
+from vgmvs.types import Frame
+
+
+@dataclass
+class _Cached:
+    key: tuple[str, str]
+    world: dict[str, Any]  # the scene / robot / controller sections the components were built from
+    perception: dict[str, Any]  # the estimator / adapter sections of the current estimator
+    parts: Components
+    reference: tuple[Frame, np.ndarray]
+
+
+_CACHE: _Cached | None = None
+
+
+def init_worker(threads: int | None = None) -> None:
+    """Pool initializer: share the cores between workers before torch / BLAS are imported."""
+    if threads:
+        for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+            os.environ.setdefault(var, str(threads))
+
+
+def seed_everything(seed: int) -> None:
+    """Seed the global generators a component might use (Python, numpy legacy, OpenCV, torch if loaded)."""
+    random.seed(seed)
+    np.random.seed(seed % 2**32)
+    if "cv2" in sys.modules:
+        sys.modules["cv2"].setRNGSeed(seed % 2**31)
+    if "torch" in sys.modules:
+        sys.modules["torch"].manual_seed(seed)
+
+
+def _sections(run: dict[str, Any], names: tuple[str, ...]) -> dict[str, Any]:
+    return {k: run.get(k) for k in names}
+
+
+def close_cache() -> None:
+    global _CACHE
+    if _CACHE is not None:
+        try:
+            _CACHE.parts.close()
+        finally:
+            _CACHE = None
+
+
+def _components(spec: TrialSpec, cfg: RunConfig, reuse: bool) -> tuple[Components, tuple[Frame, np.ndarray]]:
+    global _CACHE
+    world = _sections(spec.run, ("scene", "robot", "controller"))
+    perception = _sections(spec.run, ("estimator", "adapter"))
+    c = _CACHE
+    if reuse and c is not None and c.key == spec.cache_key and c.world == world:
+        if c.perception != perception:  # e.g. the estimator's seed follows the trial: rebuild only perception
+            registry = default_registry()
+            c.parts.estimator.close()
+            est = resolve_component("estimator", cfg.estimator, registry, spec.id)
+            c.parts.estimator = est.entry.cls(est.config)
+            c.parts.adapter = None
+            if cfg.adapter is not None:
+                ad = resolve_component("adapter", cfg.adapter, registry, spec.id)
+                c.parts.adapter = ad.entry.cls(ad.config)
+                c.parts.adapter.attach(c.parts.estimator)
+            c.perception = perception
+        return c.parts, c.reference
+    close_cache()
+    parts = build_components(cfg, source=spec.id)
+    try:
+        reference = capture_reference(parts)  # at the scene's target, before any disturbance
+    except Exception:
+        parts.close()
+        raise
+    _CACHE = _Cached(spec.cache_key, world, perception, parts, reference)
+    return parts, reference
+
+
+def _record_observers(spec: TrialSpec, cfg: RunConfig, out_dir: Path) -> tuple[list, str | None, str | None]:
+    if not spec.record:
+        return [], None, None
+    rel = f"recordings/{spec.task}_{spec.setting}_{spec.method}_{spec.index:03d}.rrd"
+    (out_dir / rel).parent.mkdir(parents=True, exist_ok=True)
+    rec_cfg = cfg.model_copy(update={"record": cfg.record.model_copy(update={"rerun": str(out_dir / rel)})})
+    try:
+        return make_observers(rec_cfg, run_name=spec.id), rel, None
+    except Exception as exc:  # recording is a debugging aid: a missing rerun must not cost the trial
+        return [], None, f"{type(exc).__name__}: {exc}"
+
+
+def run_spec(spec: TrialSpec, out_dir: str, reuse: bool = True) -> dict[str, Any]:
+    """Run one trial, write its steps.csv, return its JSON-friendly record (never raises for trial errors)."""
+    from vgmvs.outputs import to_jsonable, write_steps_csv
+
+    out = Path(out_dir)
+    wall = time.perf_counter()
+    base = {"id": spec.id, "task": spec.task, "setting": spec.setting, "method": spec.method, "index": spec.index,
+            "seed": spec.seed, "perturbation": spec.run["trial"]["perturbation"],
+            "disturbance": spec.run["trial"]["setting"]}
+    seed_everything(spec.seed)
+    try:
+        cfg = RunConfig.model_validate(spec.run)
+        parts, reference = _components(spec, cfg, reuse)
+        observers, rec_path, rec_error = _record_observers(spec, cfg, out)
+        result = run_trial(cfg, parts, observers, reference=reference)
+        T_e_c = parts.robot.T_e_c
+        if not reuse:
+            close_cache()
+    except Exception as exc:  # a crash in a component is recorded; a resumed bench runs the trial again
+        close_cache()
+        return {**base, "reason": "error", "converged": False, "iterations": 0, "e_t_mm": None, "e_R_deg": None,
+                "success": None, "error": f"{type(exc).__name__}: {exc}",
+                "traceback": traceback.format_exc(limit=8),
+                "timing": {"wall_time_s": time.perf_counter() - wall, "steps": 0}}
+    steps_path = out / spec.steps_relpath
+    steps_path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = steps_path.with_suffix(".csv.tmp")
+    write_steps_csv(result.steps, tmp)
+    tmp.replace(steps_path)
+    ticks = [s.tick_ms for s in result.steps]
+    est = [s.estimate_ms for s in result.steps]
+    start = result.steps[0] if result.steps else None
+    info = {k: v for k, v in result.info.items() if k not in ("start_e_t_mm", "start_e_R_deg")}
+    record = {
+        **base,
+        "reason": result.reason,
+        "converged": result.converged,
+        "iterations": result.iterations,
+        "e_t_mm": result.e_t_mm,
+        "e_R_deg": result.e_R_deg,
+        "success": result.success,
+        # the robot's clock runs on across the trials a worker reuses it for: its differences carry round-off
+        # that depends on the history, so keep nanoseconds (a resumed bench must give the same numbers)
+        "sim_time_s": round(result.sim_time_s, 9),
+        "start": {"T_w_e": None if start is None else start.T_w_e, "e_t_mm": result.info.get("start_e_t_mm"),
+                  "e_R_deg": result.info.get("start_e_R_deg")},
+        "T_w_e0": result.T_w_e0,
+        "T_w_e_final": result.T_w_e_final,
+        "T_e_c": T_e_c,
+        "steps": spec.steps_relpath,
+        "recording": rec_path,
+        "info": info,
+        "timing": {
+            "wall_time_s": time.perf_counter() - wall,
+            "steps": len(ticks),
+            "ms_per_step_mean": float(np.mean(ticks)) if ticks else None,
+            "ms_per_step_median": float(np.median(ticks)) if ticks else None,
+            "estimate_ms_median": float(np.median(est)) if est else None,
+        },
+    }
+    if rec_error:
+        record["recording_error"] = rec_error
+    return to_jsonable(record)

@@ -1,0 +1,76 @@
+"""`vgmvs bench CONFIG`: the paper's Table I and Fig. 3 in simulation (see vgmvs.bench)."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+
+
+def _names(text: str | None) -> list[str] | None:
+    return [n.strip() for n in text.split(",") if n.strip()] if text else None
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("bench", help="benchmark methods on the paper's protocol (Table I, Fig. 3)",
+                              description="Run every (task, setting, method, trial) of a bench config in worker "
+                              "processes; write results.json, table.md, table.csv, Fig.-3-style plots and README.md "
+                              "into --out. Finished trials are logged as they end, so --resume continues an "
+                              "interrupted bench.")
+    p.add_argument("config", help="bench config (YAML), e.g. configs/bench/table1.yaml")
+    p.add_argument("--trials", type=int, default=None, metavar="N",
+                   help="trials per cell for every setting (default: each setting's own count, paper: 100 / 20)")
+    p.add_argument("--workers", type=int, default=1, metavar="W", help="worker processes (default 1: in-process)")
+    p.add_argument("--out", default="runs/bench", help="output folder (default: runs/bench)")
+    p.add_argument("--resume", action="store_true", help="continue the bench in --out, skipping finished trials")
+    p.add_argument("--tasks", default=None, metavar="A,B", help="only these tasks")
+    p.add_argument("--settings", default=None, metavar="A,B", help="only these settings")
+    p.add_argument("--methods", default=None, metavar="A,B", help="only these methods")
+    p.add_argument("--record-trial", action="store_true",
+                   help="record the plotted trial of every method with rerun (recordings/ in --out)")
+    p.add_argument("--publish", default=None, metavar="DIR",
+                   help="also copy table.md, table.csv, README.md and the plots to DIR (e.g. docs/bench)")
+    p.add_argument("--dry-run", action="store_true", help="validate the config and print the plan; run nothing")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_bench)
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from vgmvs.bench import load_bench_config, plan_trials, run_bench
+    from vgmvs.plugins import default_registry
+
+    if args.trials is not None and args.trials < 1:
+        print(f"error: --trials must be >= 1 (got {args.trials})", file=sys.stderr)
+        return 2
+    if args.workers < 1:
+        print(f"error: --workers must be >= 1 (got {args.workers})", file=sys.stderr)
+        return 2
+    filters = {"tasks": _names(args.tasks), "settings": _names(args.settings), "methods": _names(args.methods)}
+    if args.dry_run:
+        bench = load_bench_config(args.config)
+        plan = plan_trials(bench, default_registry(), trials=args.trials, source=args.config, **filters)
+        cells: dict[tuple[str, str, str], int] = {}
+        for t in plan:
+            cells[(t.task, t.setting, t.method)] = cells.get((t.task, t.setting, t.method), 0) + 1
+        for (task, setting, method), n in cells.items():
+            print(f"{task:18s} {setting:14s} {method:16s} {n:4d} trials")
+        print(f"{args.config}: OK, {len(plan)} trials in {len(cells)} cells")
+        return 0
+    command = "vgmvs " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["bench"] else None
+    from vgmvs.bench.engine import BenchError
+
+    try:
+        outcome = run_bench(args.config, args.out, trials=args.trials, workers=args.workers, resume=args.resume,
+                            record_trial=True if args.record_trial else None, progress=not args.no_progress,
+                            command=command, publish=args.publish, **filters)
+    except BenchError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    print((outcome.out_dir / "table.md").read_text())
+    print(f"{outcome.ran} trials run in {outcome.wall_time_s:.1f} s; wrote {outcome.out_dir}/results.json, table.md, "
+          f"table.csv, README.md" + "".join(f", {p}" for p in outcome.plots))
+    if outcome.errors:
+        print(f"warning: {outcome.errors} trials raised inside a component (reason 'error', see results.json); "
+              f"--resume runs them again", file=sys.stderr)
+        return 1
+    return 0
