@@ -132,7 +132,7 @@ def thor_urdf(mdh=MDH, flange_to_tcp: float = 0.155, gripper_opening: float = 0.
                  f'<origin xyz="0 0 {WRIST_TO_FLANGE}"/></joint>')
     half = gripper_opening / 2.0
     g = []
-    for xyz, size in [((0, 0, 0.015), (0.075, 0.075, 0.03)), ((0, 0, 0.065), (0.05, 0.13, 0.07))]:
+    for xyz, size in [((0, 0, 0.015), (0.075, 0.075, 0.03)), ((0, 0, 0.065), (0.07, 0.09, 0.07))]:
         box = " ".join(map(str, size))
         pos = " ".join(map(str, xyz))
         g.append(f'<visual><origin xyz="{pos}"/><geometry><box size="{box}"/></geometry>'
@@ -161,8 +161,8 @@ class ThorModel(ArmModel):
     finger_joints: list[int] = []
     home_q = [0.0, 0.3, 0.0, 1.47, 0.0, 1.37, 0.0]  # TCP about (0.5, 0, 0.35) m, pointing down
     # camera beside the fingers (+y of the TCP frame), so a part held along x does not block its view
-    mount_position_e = (0.0, 0.075, -0.11)
-    mount_aim_e = (0.0, 0.0, 0.06)
+    mount_position_e = (0.0, 0.085, -0.10)
+    mount_aim_e = (0.0, 0.0, 0.05)
 
 
 class ThorRobot(PybulletArm):

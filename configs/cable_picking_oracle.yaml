@@ -1,0 +1,25 @@
+# Main job until the learned estimator lands: the oracle estimator (simulator ground truth) in the real
+# PyBullet cable-picking scene, PBVS, from a large perturbation (paper Sec. IV-C).
+#   vgmvs run configs/cable_picking_oracle.yaml --out runs/cable_picking_oracle
+scene:
+  type: pybullet_scene
+  name: cable_picking
+robot:
+  type: pybullet_panda
+  gripper_opening: 0.04  # open: the fingers straddle the plug during the task motion
+  camera: {height: 240, width: 320, renderer: tiny}
+  # mount_error_mm: [2.0, 0.0, 0.0]  # simulate a hand–eye error: the loop still converges
+estimator:
+  type: oracle
+controller:
+  type: pbvs
+loop:
+  rate_hz: 30
+  tau_t_mm: 0.05  # tighter than the paper's 0.3 mm so the oracle's terminal error is < 0.1 mm
+  tau_R_deg: 0.05
+  timeout_s: 60
+  settle_s: 0.2
+trial:
+  perturbation: large
+  seed: 0
+  setting: none
