@@ -75,6 +75,7 @@ class _AggregatorBase(nn.Module):
         if H % self.patch_size or W % self.patch_size:
             raise ValueError(f"image size {H}x{W} is not a multiple of the patch size {self.patch_size}")
         x = (images - self._resnet_mean) / self._resnet_std
+        x = x.to(self.camera_token.dtype) if not torch.is_autocast_enabled(x.device.type) else x
         return self.patch_embed(x.reshape(B * S, C, H, W))
 
     def _special(self, batch: int, num_frames: int, first: bool) -> Tensor:

@@ -37,7 +37,7 @@ class OmegaCameraHead(nn.Module):
             raise ValueError("the aggregator did not output its last layer, which the camera head needs")
         B, S = tokens.shape[:2]
         P = self.patch_token_start
-        x = self.token_norm(tokens[:, :, :P].float()).reshape(B, S * P, -1)
+        x = self.token_norm(tokens[:, :, :P].to(self.token_norm.weight.dtype)).reshape(B, S * P, -1)
         for blk in self.trunk:
             x = blk(x)
         cam = self.trunk_norm(x.reshape(B, S, P, -1)[:, :, 0])

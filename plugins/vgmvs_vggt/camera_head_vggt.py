@@ -45,7 +45,7 @@ class VggtCameraHead(nn.Module):
         if tokens is None:
             raise ValueError("the aggregator did not output its last layer, which the camera head needs")
         B, S = tokens.shape[:2]
-        pose_tokens = self.token_norm(tokens[:, :, 0].float())
+        pose_tokens = self.token_norm(tokens[:, :, 0].to(self.token_norm.weight.dtype))
         raw: Tensor | None = None
         out = []
         for _ in range(self.num_iterations):

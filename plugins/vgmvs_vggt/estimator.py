@@ -66,6 +66,7 @@ class VggtOmegaEstimator(Estimator):
                 f"use type: {'vggt' if model.config.variant == 'vggt' else 'vggt_omega'}"
             )
         self.model = model.eval()
+        self.model.camera_head.float()  # the head runs in float32, as upstream (tokens are cast to it)
         for p in self.model.parameters():
             p.requires_grad_(False)
         if config.camera_head is not None:
@@ -149,10 +150,12 @@ class VggtOmegaEstimator(Estimator):
     # ------------------------------------------------------------------ adaptation
     def load_camera_head(self, path) -> dict[str, Any]:
         """Load a fine-tuned camera head (``save_camera_head`` format); returns its ``extra`` dict."""
+        import torch
+
         from .checkpoint import load_camera_head
 
         extra = load_camera_head(self.model, path)
-        self.model.camera_head.to(self.device)
+        self.model.camera_head.to(device=self.device, dtype=torch.float32)
         self.camera_head_extra = extra
         return extra
 
@@ -160,7 +163,7 @@ class VggtOmegaEstimator(Estimator):
         """Replace ``model.camera_head`` by a module of the same class (e.g. one trained in memory)."""
         if type(camera_head) is not type(self.model.camera_head):
             raise TypeError(f"expected a {type(self.model.camera_head).__name__}, got {type(camera_head).__name__}")
-        self.model.camera_head = camera_head.to(self.device).eval()
+        self.model.camera_head = camera_head.to(device=self.device, dtype=self._torch.float32).eval()
 
     def close(self) -> None:
         self._ref = None

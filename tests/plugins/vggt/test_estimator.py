@@ -122,3 +122,30 @@ def test_plugin_module_does_not_import_torch():
     code = "import sys, vgmvs_vggt.plugin; print('torch' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_bfloat16_weights_run_on_cpu(data_dir):
+    """dtype: bfloat16 runs (aggregator in bf16, camera head in float32) and stays near the float32 estimate."""
+    ckpt = str(data_dir / "vggt_omega_tiny" / "model.safetensors")
+    ref, cur = _frame(0), _frame(1)
+    out = []
+    for dtype in ("float32", "bfloat16"):
+        est = VggtOmegaEstimator(VggtOmegaConfig(checkpoint=ckpt, dtype=dtype))
+        est.set_reference(ref)
+        out.append(est.estimate(cur).T_c_c0)
+    assert np.all(np.isfinite(out[1]))
+    np.testing.assert_allclose(out[1], out[0], atol=0.1)
+
+
+def test_registered_through_the_plugin_hook():
+    """The plugin registers both components with their config classes."""
+    from vgmvs_vggt import plugin
+
+    added = {}
+
+    class Reg:
+        def add_estimator(self, name, cls, cfg):
+            added[name] = (cls, cfg)
+
+    plugin.vgmvs_register(Reg())
+    assert added == {"vggt_omega": (VggtOmegaEstimator, VggtOmegaConfig), "vggt": (VggtEstimator, VggtConfig)}
