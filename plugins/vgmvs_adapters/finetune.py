@@ -129,5 +129,8 @@ class FinetuneAdapter(MetricAdapter):
 
         return (f"wrote {out}\n  held-out: translation {fmt(val['val_t_mm_mean'], 'mm')} mean / "
                 f"{fmt(val['val_t_mm_median'], 'mm')} median, rotation {fmt(val['val_R_deg_mean'], 'deg')} mean\n"
-                f"  learned T_e_c: position {np.round(p, 5).tolist()} m, quat xyzw {np.round(q, 5).tolist()}\n"
+                f"  learned T_e_c: position {np.round(p, 5).tolist()} m, quat xyzw {np.round(q, 5).tolist()}"
+                + ("" if s.get("T_e_c_error_to_true") is None else
+                   f" (vs the true mount: {s['T_e_c_error_to_true']['translation_mm']:.2f} mm, "
+                   f"{s['T_e_c_error_to_true']['rotation_deg']:.3f} deg)") + "\n"
                 f"  logs: {work / 'metrics.csv'}")

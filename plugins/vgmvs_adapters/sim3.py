@@ -147,6 +147,10 @@ class Sim3Adapter(MetricAdapter):
                         "seed": c.seed, "meta": {k: v for k, v in dataset.meta.items() if k not in ("K",)}},
             "T_e_c": T_e_c,
         }
+        if "T_e_c_true" in dataset.meta:  # simulation: a mount rotation error is what R should find
+            R_mount = (se3.inv(T_e_c) @ np.asarray(dataset.meta["T_e_c_true"], dtype=np.float64))[:3, :3]
+            self.report["R_vs_true_mount_rotation_deg"] = math.degrees(se3.angle_between(self.R, R_mount))
+            self.report["true_mount_rotation_error_deg"] = math.degrees(se3.angle(R_mount))
         return self.report
 
     def summary(self) -> str:

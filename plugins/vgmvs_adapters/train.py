@@ -50,7 +50,8 @@ from vgmvs_adapters.pairs import KIND_ID, KIND_RAND, Pairs, sample_pairs, split_
 ARTIFACT_FORMAT = "vgmvs-finetune/1"
 CSV_FIELDS = ["epoch", "step", "lr", "loss", "loss_t", "loss_R", "val_t_mm_mean", "val_t_mm_median",
               "val_R_deg_mean", "val_R_deg_median", "T_e_c_x", "T_e_c_y", "T_e_c_z", "T_e_c_qx", "T_e_c_qy",
-              "T_e_c_qz", "T_e_c_qw", "pairs", "pairs_per_s", "t_data_s", "t_aggregator_s", "t_head_s", "wall_s"]
+              "T_e_c_qz", "T_e_c_qw", "T_e_c_err_mm", "T_e_c_err_deg", "pairs", "pairs_per_s", "t_data_s",
+              "t_aggregator_s", "t_head_s", "wall_s"]
 
 
 # ----------------------------------------------------------------------------------------------- distributed
@@ -373,9 +374,23 @@ class Trainer:
             rec_.log_scalars(self.rec, "val", {k: row.get(k) for k in ("val_t_mm_mean", "val_R_deg_mean")})
 
     def _T_e_c_row(self) -> dict[str, float]:
-        p, q = se3.to_pos_quat_xyzw(self.trainable.hand_eye.matrix())
-        return {"T_e_c_x": p[0], "T_e_c_y": p[1], "T_e_c_z": p[2], "T_e_c_qx": q[0], "T_e_c_qy": q[1],
-                "T_e_c_qz": q[2], "T_e_c_qw": q[3]}
+        T = self.trainable.hand_eye.matrix()
+        p, q = se3.to_pos_quat_xyzw(T)
+        row = {"T_e_c_x": p[0], "T_e_c_y": p[1], "T_e_c_z": p[2], "T_e_c_qx": q[0], "T_e_c_qy": q[1],
+               "T_e_c_qz": q[2], "T_e_c_qw": q[3]}
+        err = self._T_e_c_error(T)
+        if err is not None:
+            row["T_e_c_err_mm"], row["T_e_c_err_deg"] = err
+        return row
+
+    def _T_e_c_error(self, T: np.ndarray) -> tuple[float, float] | None:
+        """Learned hand–eye against the true mount, when the dataset knows it (simulation: meta T_e_c_true)."""
+        true = self.dataset.meta.get("T_e_c_true")
+        if true is None:
+            return None
+        true = np.asarray(true, dtype=np.float64)
+        return (float(np.linalg.norm(T[:3, 3] - true[:3, 3]) * 1000.0),
+                float(math.degrees(se3.angle_between(T, true))))
 
     # -- the loop -----------------------------------------------------------------------------------------------
     def run(self) -> dict[str, Any]:
@@ -492,6 +507,8 @@ class Trainer:
             "T_e_c": T_e_c.tolist(),
             "T_e_c_init": self.T_e_c_init.tolist(),
             "T_e_c_calibrated": self.T_e_c_calibrated.tolist(),
+            "T_e_c_error_to_true": (None if (e := self._T_e_c_error(T_e_c)) is None
+                                    else {"translation_mm": e[0], "rotation_deg": e[1]}),
             "val": {k: last.get(k) for k in ("val_t_mm_mean", "val_t_mm_median", "val_R_deg_mean",
                                              "val_R_deg_median")},
             "throughput_pairs_per_s": last.get("pairs_per_s"),

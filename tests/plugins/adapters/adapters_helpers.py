@@ -32,7 +32,7 @@ def write_dataset(path: Path, n: int = 40, *, seed: int = 0, hw: tuple[int, int]
     h, w = hw
     K = np.array([[20.0, 0, w / 2 - 0.5], [0, 20.0, h / 2 - 0.5], [0, 0, 1]])
     meta = {"K": K, "image_hw": [h, w], "T_e_c": T_E_C_NOMINAL, "T_w_e0": T_W_E0, "reference_index": 0,
-            "source": "synthetic test dataset"}
+            "T_e_c_true": T_e_c_true, "source": "synthetic test dataset"}
     with DatasetWriter(path, meta) as wr:
         for i, T in enumerate(poses):
             img = rng.integers(0, 256, (h, w, 3), dtype=np.uint8)

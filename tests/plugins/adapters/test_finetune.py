@@ -56,6 +56,11 @@ def test_training_writes_artifact_logs_and_improves(tmp_path, data):
     assert float(rows[-1]["val_R_deg_mean"]) < 0.5 * float(rows[0]["val_R_deg_mean"])
     assert float(rows[-1]["pairs_per_s"]) > 0
     assert (out.parent / "head.safetensors.work" / "checkpoint.pt").is_file()
+    T = np.asarray(meta["T_e_c"])
+    true = np.asarray(SceneDataset(data).meta["T_e_c_true"])
+    err = meta["T_e_c_error_to_true"]
+    assert err["translation_mm"] == pytest.approx(np.linalg.norm(T[:3, 3] - true[:3, 3]) * 1000)
+    assert float(rows[-1]["T_e_c_err_deg"]) == pytest.approx(np.degrees(se3.angle_between(T, true)), abs=1e-6)
 
 
 def test_interrupted_run_resumes_where_it_stopped(tmp_path, data):

@@ -25,6 +25,7 @@ def test_fit_recovers_oracle_scale_and_mount_rotation(tmp_path):
     report = ad.fit(est, ds, ds.T_e_c, progress=False)
     assert ad.s == pytest.approx(1 / 0.37, rel=5e-3)
     assert np.degrees(se3.angle_between(ad.R, R_MOUNT)) < 0.1
+    assert report["R_vs_true_mount_rotation_deg"] == pytest.approx(np.degrees(se3.angle_between(ad.R, R_MOUNT)))
     val = report["residuals"]["val"]
     assert val["translation_mm"]["sim3"]["n"] > 0
     assert val["translation_mm"]["sim3"]["mean"] < 0.5  # noise level: 0.1 mm per axis in model units
