@@ -91,7 +91,8 @@ def _bench_dict(trials=3, **extra):
         "methods": {
             "exact": {"label": "Oracle", "weights": "ground truth", "estimator": {"type": "oracle"}},
             "noisy": {"label": "Oracle + noise", "weights": "ground truth + noise",
-                      "estimator": {"type": "oracle", "translation_noise_mm": 0.05, "rotation_noise_deg": 0.02}},
+                      "estimator": {"type": "oracle", "translation_noise_mm": 0.05, "rotation_noise_deg": 0.02},
+                      "reseed_estimator": True},
             "slow": {"label": "Never converges", "estimator": {"type": "oracle", "scale": 0.02},
                      "loop": {"timeout_s": 0.3}},
         },
@@ -114,6 +115,7 @@ def test_plan_gives_every_method_the_same_seeds(registry):
             seeds = {by[(setting, m, i)].seed for m in ("exact", "noisy", "slow")}
             assert len(seeds) == 1
             assert by[(setting, "noisy", i)].run["estimator"]["seed"] == by[(setting, "noisy", i)].seed
+            assert "seed" not in by[(setting, "exact", i)].run["estimator"]  # reseeding is opt-in
     assert len({t.seed for t in plan}) == 6  # distinct across settings and trials
     t = by[("large", "slow", 1)]
     assert t.run["trial"] == {"perturbation": "large", "seed": t.seed, "setting": "none"}
@@ -257,6 +259,8 @@ def test_cli_bench_and_shipped_configs(tmp_path, capsys, registry):
     assert {p.name for p in (tmp_path / "pub").iterdir()} == {"table.md", "table.csv", "README.md",
                                                               "fig3_kinematic_large.png"}
     assert main(["bench", str(ROOT / "configs/bench/kinematic.yaml"), "--out", str(tmp_path / "k")]) == 2
-    for path in sorted((ROOT / "configs/bench").glob("*.yaml")):
+    shipped = sorted((ROOT / "configs/bench").glob("*.yaml"))
+    assert {p.name for p in shipped} >= {"table1.yaml", "ci.yaml", "kinematic.yaml"}
+    for path in shipped:  # every section validates against the registered components' config classes
         bench = load_bench_config(path)
-        assert isinstance(bench, BenchConfig) and bench.tasks
+        assert isinstance(bench, BenchConfig) and plan_trials(bench, registry, trials=1, source=str(path))

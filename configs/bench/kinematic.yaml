@@ -15,10 +15,12 @@ methods:
     label: Oracle + noise
     weights: "none (ground truth + 0.2 mm / 0.1 deg Gaussian noise)"
     estimator: {type: oracle, translation_noise_mm: 0.2, rotation_noise_deg: 0.1}
+    reseed_estimator: true
   oracle_scale:
     label: Oracle, 20 % short + noise
     weights: "none (ground truth translation x 0.8 + 0.1 mm / 0.05 deg noise, like an unadapted model)"
     estimator: {type: oracle, scale: 0.8, translation_noise_mm: 0.1, rotation_noise_deg: 0.05}
+    reseed_estimator: true
 tasks:
   kinematic:
     label: Kinematic

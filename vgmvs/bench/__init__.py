@@ -71,7 +71,7 @@ def run_bench(config: BenchConfig | str | Path, out_dir: str | Path, *, trials: 
     todo = [t for t in plan if t.id not in done]
     on_done, close = engine.progress_callback(len(plan), len(done)) if progress else (None, lambda: None)
     try:
-        new = engine.run_plan(todo, out, workers=workers, reuse=bench.reuse_components, on_done=on_done)
+        new = engine.run_plan(todo, out, workers=workers, reuse=bench.reuse, on_done=on_done)
     finally:
         close()
     records = {**done, **{r["id"]: r for r in new}}

@@ -66,7 +66,9 @@ class MethodSpec(_Strict):
     adapter: dict[str, Any] | None = None  # adapter section, or none
     controller: dict[str, Any] = Field(default_factory=lambda: {"type": "pbvs"})  # controller section
     loop: dict[str, Any] = Field(default_factory=dict)  # loop overrides for this method
-    reseed_estimator: bool = True  # set the estimator's `seed` option (if it has one) to the trial seed
+    # set the estimator's `seed` option to the trial seed (a noise seed, like the oracle's), rebuilding it per
+    # trial; leave off for estimators whose `seed` means something else (vggt_omega: random-weight seed)
+    reseed_estimator: bool = False
 
 
 class TaskSpec(_Strict):
@@ -99,7 +101,10 @@ class BenchConfig(_Strict):
     tasks: dict[str, TaskSpec]
     plot: PlotSpec = PlotSpec()
     record_trial: bool = False  # record trial `plot.trial` of the plotted cell, per method, with rerun
-    reuse_components: bool = True  # build scene/robot/estimator once per worker per (task, method)
+    # what a worker keeps between the trials of a (task, method): "perception" (estimator + adapter; the world
+    # is rebuilt per trial, so a trial cannot depend on the ones before it: exact resume), "all" (also the
+    # scene and robot: faster, exact only for robots whose reset forgets the past), "none" (rebuild everything)
+    reuse: Literal["perception", "all", "none"] = "perception"
 
     @model_validator(mode="after")
     def _check_names(self) -> BenchConfig:

@@ -88,7 +88,7 @@ def _append(log, record: dict[str, Any]) -> None:
     os.fsync(log.fileno())
 
 
-def run_plan(todo: list[TrialSpec], out_dir: Path, *, workers: int = 1, reuse: bool = True,
+def run_plan(todo: list[TrialSpec], out_dir: Path, *, workers: int = 1, reuse: str = "perception",
              on_done: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
     """Run ``todo`` (in order, grouped by (task, method)); append each record to the log as it finishes.
 

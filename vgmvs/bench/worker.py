@@ -1,9 +1,11 @@
 """Runs one planned trial in a (worker) process, reusing components across the trials of a (task, method).
 
-Building a simulator world or loading a model per trial is slow, so a worker keeps the components of the
-(task, method) it last ran, with the reference captured once at the scene's target (deterministic, so every
-worker captures the same image). What a trial may change is put back by the runner: the robot is reset to the
-trial's start pose, the scene's disturbance is applied from the trial's seed, the controller is built fresh.
+Loading a model per trial is slow, so a worker keeps the estimator (and adapter) of the (task, method) it last
+ran; by default (``reuse: perception``) it builds the scene and robot afresh for every trial and captures the
+reference at the scene's target (deterministic: every worker and every trial sees the same image), so a trial
+cannot depend on the trials the worker ran before it (a simulated arm's IK starts from its current joints).
+``reuse: all`` keeps the world too (the robot is reset to the start pose, the scene's disturbance re-applied).
+The controller is always built fresh by the runner.
 An estimator whose config has a ``seed`` gets the trial seed and is rebuilt for that trial, so its noise does
 not depend on which trials the worker ran before (a resumed bench gives the same results).
 """
@@ -70,23 +72,42 @@ def close_cache() -> None:
             _CACHE = None
 
 
-def _components(spec: TrialSpec, cfg: RunConfig, reuse: bool) -> tuple[Components, tuple[Frame, np.ndarray]]:
+def _build_world(cfg: RunConfig, parts: Components, source: str) -> None:
+    """A fresh robot and scene in place of the old ones (closed)."""
+    registry = default_registry()
+    parts.robot.close()
+    rob = resolve_component("robot", cfg.robot, registry, source)
+    scn = resolve_component("scene", cfg.scene, registry, source)
+    parts.robot = rob.entry.cls(rob.config)
+    parts.scene = scn.entry.cls(scn.config)
+    parts.scene.build(parts.robot)
+
+
+def _build_perception(cfg: RunConfig, parts: Components, source: str) -> None:
+    """A fresh estimator (and adapter, attached to it) in place of the old ones (closed)."""
+    registry = default_registry()
+    parts.estimator.close()
+    est = resolve_component("estimator", cfg.estimator, registry, source)
+    parts.estimator = est.entry.cls(est.config)
+    parts.adapter = None
+    if cfg.adapter is not None:
+        ad = resolve_component("adapter", cfg.adapter, registry, source)
+        parts.adapter = ad.entry.cls(ad.config)
+        parts.adapter.attach(parts.estimator)
+
+
+def _components(spec: TrialSpec, cfg: RunConfig, reuse: str) -> tuple[Components, tuple[Frame, np.ndarray]]:
     global _CACHE
     world = _sections(spec.run, ("scene", "robot", "controller"))
     perception = _sections(spec.run, ("estimator", "adapter"))
     c = _CACHE
-    if reuse and c is not None and c.key == spec.cache_key and c.world == world:
-        if c.perception != perception:  # e.g. the estimator's seed follows the trial: rebuild only perception
-            registry = default_registry()
-            c.parts.estimator.close()
-            est = resolve_component("estimator", cfg.estimator, registry, spec.id)
-            c.parts.estimator = est.entry.cls(est.config)
-            c.parts.adapter = None
-            if cfg.adapter is not None:
-                ad = resolve_component("adapter", cfg.adapter, registry, spec.id)
-                c.parts.adapter = ad.entry.cls(ad.config)
-                c.parts.adapter.attach(c.parts.estimator)
+    if reuse != "none" and c is not None and c.key == spec.cache_key and c.world == world:
+        if c.perception != perception:  # e.g. the estimator's seed follows the trial: rebuild perception
+            _build_perception(cfg, c.parts, spec.id)
             c.perception = perception
+        if reuse == "perception":
+            _build_world(cfg, c.parts, spec.id)
+            c.reference = capture_reference(c.parts)
         return c.parts, c.reference
     close_cache()
     parts = build_components(cfg, source=spec.id)
@@ -111,7 +132,7 @@ def _record_observers(spec: TrialSpec, cfg: RunConfig, out_dir: Path) -> tuple[l
         return [], None, f"{type(exc).__name__}: {exc}"
 
 
-def run_spec(spec: TrialSpec, out_dir: str, reuse: bool = True) -> dict[str, Any]:
+def run_spec(spec: TrialSpec, out_dir: str, reuse: str = "perception") -> dict[str, Any]:
     """Run one trial, write its steps.csv, return its JSON-friendly record (never raises for trial errors)."""
     from vgmvs.outputs import to_jsonable, write_steps_csv
 
@@ -127,7 +148,7 @@ def run_spec(spec: TrialSpec, out_dir: str, reuse: bool = True) -> dict[str, Any
         observers, rec_path, rec_error = _record_observers(spec, cfg, out)
         result = run_trial(cfg, parts, observers, reference=reference)
         T_e_c = parts.robot.T_e_c
-        if not reuse:
+        if reuse == "none":
             close_cache()
     except Exception as exc:  # a crash in a component is recorded; a resumed bench runs the trial again
         close_cache()

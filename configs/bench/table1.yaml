@@ -1,0 +1,78 @@
+# The paper's Table I grid (Sec. IV), in simulation.
+#   vgmvs bench configs/bench/table1.yaml --trials 10 --workers 2 --out runs/table1 --publish docs/bench
+# (the paper runs 100 trials per pose-perturbation setting and 20 per scene disturbance: omit --trials)
+# One method at a time: --methods oracle; one task: --tasks ram_insertion; `--dry-run` lists the plan.
+#
+# VGM-VS artifacts: the pre-trained model is the project's own small VGGT-Ω (`vgmvs pretrain`), adapted to each
+# scene with `vgmvs collect` + `vgmvs adapt` (sim3 / finetune). Their paths below use {task}, replaced by the
+# task name; make them with the commands in models/vggt_omega_small_sim/MODEL_CARD.md before benchmarking.
+name: "Table I in simulation (vgmvs)"
+seed: 0
+loop:  # paper Sec. IV-B: converged below 0.3 mm / 0.3 deg; non-convergent after one minute; 30 Hz
+  rate_hz: 30
+  tau_t_mm: 0.3
+  tau_R_deg: 0.3
+  timeout_s: 60
+  settle_s: 0.2
+# paper Sec. IV-C. The paper does not say where scene-disturbance trials start: here from small perturbations.
+settings:
+  small: {label: Small, eval_type: Init. pose pert., perturbation: small, trials: 100}
+  large: {label: Large, eval_type: Init. pose pert., perturbation: large, trials: 100}
+  occlusion_25: {label: 25% occ., eval_type: Scene dist., perturbation: small, disturbance: occlusion_25, trials: 20}
+  occlusion_50: {label: 50% occ., eval_type: Scene dist., perturbation: small, disturbance: occlusion_50, trials: 20}
+  dynamic: {label: Dynamic, eval_type: Scene dist., perturbation: small, disturbance: dynamic, trials: 20}
+
+methods:
+  orb_ibvs:
+    label: ORB-IBVS
+    weights: "none (OpenCV ORB keypoints and descriptors)"
+    estimator: {type: orb_ibvs}
+    controller: {type: ibvs}
+  artvs:
+    label: ART-VS (dense SIFT)
+    weights: "ART-VS with the weight-free dense-SIFT descriptor (not DINOv2: no DINOv2 weights in this project)"
+    estimator: {type: artvs, descriptor: {type: dense_sift}}
+    controller: {type: ibvs}
+  vgmvs_sim3:
+    label: VGM-VS w/o FT
+    weights: "VGGT-Ω small preset pre-trained in simulation (models/vggt_omega_small_sim) + Sim(3) fitted per scene"
+    estimator: {type: vggt_omega, checkpoint: models/vggt_omega_small_sim/model.safetensors}
+    adapter: {type: sim3, path: "artifacts/{task}/sim3.json"}
+    controller: {type: pbvs}
+  vgmvs_ft:
+    label: VGM-VS
+    weights: "VGGT-Ω small preset pre-trained in simulation + camera head and hand–eye fine-tuned per scene"
+    estimator: {type: vggt_omega, checkpoint: models/vggt_omega_small_sim/model.safetensors}
+    adapter: {type: finetune, path: "artifacts/{task}/finetune.safetensors"}
+    controller: {type: pbvs}
+  oracle:
+    label: Oracle (ground truth)
+    weights: "none: the simulator's ground-truth relative pose (the loop's floor, not a method of the paper)"
+    estimator: {type: oracle}
+    controller: {type: pbvs}
+
+tasks:
+  ram_insertion:
+    label: RAM insertion
+    scene: {type: pybullet_scene, name: ram_insertion}
+    robot: {type: pybullet_thor, gripper_opening: 0.004, camera: {height: 240, width: 320, renderer: tiny}}
+    settings: [small, large, occlusion_25, occlusion_50, dynamic]
+    methods: [orb_ibvs, artvs, vgmvs_sim3, vgmvs_ft, oracle]
+  cable_picking:
+    label: Cable picking
+    scene: {type: pybullet_scene, name: cable_picking}
+    robot: {type: pybullet_panda, camera: {height: 240, width: 320, renderer: tiny}}
+    settings: [large, dynamic]
+    methods: [orb_ibvs, artvs, vgmvs_sim3, vgmvs_ft, oracle]
+    notes: "weakly textured: the paper reports the feature baselines as inapplicable (too few correspondences);
+      here they run and their failures are counted (reason estimator_failed)."
+  cable_insertion:
+    label: Cable insertion
+    scene: {type: pybullet_scene, name: cable_insertion}
+    robot: {type: pybullet_panda, gripper_opening: 0.012, camera: {height: 240, width: 320, renderer: tiny}}
+    settings: [large, dynamic]
+    methods: [orb_ibvs, artvs, vgmvs_sim3, vgmvs_ft, oracle]
+    notes: "weakly textured: the paper reports the feature baselines as inapplicable (too few correspondences);
+      here they run and their failures are counted (reason estimator_failed)."
+
+plot: {task: ram_insertion, setting: large, trial: 0}  # Fig. 3: RAM insertion under large perturbation
