@@ -2,7 +2,8 @@
 
 Images are the textured plane of ``vgmvs_ibvs.synthetic`` at the requested sizes (a perturbed view against
 the reference), so the numbers measure the estimators, not a renderer. One warm-up call, then ``--repeats``
-timed calls of ``estimator.estimate`` + ``controller.increment``; the median and the 90th percentile are printed.
+timed calls of ``estimator.estimate`` + ``controller.increment``; the wall-clock median and 90th percentile are
+printed with the median process CPU time (all threads), which a loaded machine inflates less than wall time.
 """
 
 from __future__ import annotations
@@ -38,20 +39,38 @@ def bench_estimator(name: str, estimator, hw: tuple[int, int], repeats: int) -> 
     frame = camera.render(T_w_c0 @ se3.make(se3.rotvec_to_matrix(np.radians([2, -1, 4])), [0.01, 0.005, -0.015]))
     ctrl = IbvsController(IbvsConfig(), T_e_c=np.eye(4), dt=1 / 30)
     ctrl.increment(estimator.estimate(frame))  # warm-up
-    ms, n = [], 0
+    ms, cpu, n = [], [], 0
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         f = estimator.estimate(frame)
         ctrl.increment(f)
         ms.append((time.perf_counter() - t0) * 1000.0)
+        cpu.append((time.process_time() - c0) * 1000.0)
         n = len(f.s)
     info = f.info
     return {"estimator": name, "hw": f"{h}x{w}", "median_ms": float(np.median(ms)),
-            "p90_ms": float(np.percentile(ms, 90)), "hz": 1000.0 / float(np.median(ms)), "n_points": n,
+            "p90_ms": float(np.percentile(ms, 90)), "cpu_ms": float(np.median(cpu)),
+            "hz": 1000.0 / float(np.median(ms)), "n_points": n,
             "phase": info.get("phase"), "label": getattr(estimator, "label", name)}
 
 
-def run_bench(sizes: list[tuple[int, int]], repeats: int, which: list[str], threads: int | None) -> list[dict]:
+def random_dinov2_backend(arch: str = "vits14", device: str = "cpu"):
+    """A DINOv2 backend with random weights: its latency equals the real model's; its matches mean nothing."""
+    import torch
+
+    from vgmvs_ibvs.config import Dinov2Config
+    from vgmvs_ibvs.descriptors import Dinov2Dense
+    from vgmvs_ibvs.dinov2_backbone import build_dinov2
+
+    model = build_dinov2(arch)
+    backend = Dinov2Dense(Dinov2Config(arch=arch, checkpoint="<random>", device=device), model=model)
+    backend.label = f"dinov2_{arch} RANDOM weights on {device} (latency only)"
+    torch.manual_seed(0)
+    return backend
+
+
+def run_bench(sizes: list[tuple[int, int]], repeats: int, which: list[str], threads: int | None,
+              device: str = "cpu") -> list[dict]:
     import cv2
 
     from vgmvs_ibvs.artvs import ArtVsEstimator
@@ -60,6 +79,10 @@ def run_bench(sizes: list[tuple[int, int]], repeats: int, which: list[str], thre
 
     if threads:
         cv2.setNumThreads(threads)
+        if any("dinov2" in w for w in which):
+            import torch
+
+            torch.set_num_threads(threads)
     rows = []
     for hw in sizes:
         if "orb_ibvs" in which:
@@ -72,15 +95,24 @@ def run_bench(sizes: list[tuple[int, int]], repeats: int, which: list[str], thre
                 est.switch.tiled = True  # time the tiled phase directly (set_reference resets it, so patch)
                 est.switch.reset = lambda: None
             rows.append(bench_estimator(f"artvs_{phase}", est, hw, repeats))
+        for phase in ("coarse", "tiled"):
+            if f"artvs_dinov2_{phase}" not in which:
+                continue
+            est = ArtVsEstimator(ArtVsConfig(descriptor={"type": "dinov2", "checkpoint": "<random>"}),
+                                 descriptor=random_dinov2_backend(device=device))
+            if phase == "tiled":
+                est.switch.tiled = True
+                est.switch.reset = lambda: None
+            rows.append(bench_estimator(f"artvs_dinov2_{phase}", est, hw, repeats))
     return rows
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
     rows = run_bench(args.size or [_parse_size(s) for s in DEFAULT_SIZES], args.repeats, args.estimators,
-                     args.threads)
+                     args.threads, args.device)
     for r in rows:
-        print(f"{r['estimator']:14s} {r['hw']:>8s}  median {r['median_ms']:7.1f} ms  p90 {r['p90_ms']:7.1f} ms  "
-              f"({r['hz']:6.1f} Hz)  {r['n_points']:4d} points  [{r['label']}]")
+        print(f"{r['estimator']:20s} {r['hw']:>8s}  wall median {r['median_ms']:7.1f} ms  p90 {r['p90_ms']:7.1f} ms  "
+              f"({r['hz']:6.1f} Hz)  CPU {r['cpu_ms']:7.1f} ms  {r['n_points']:4d} points  [{r['label']}]")
     if args.json:
         print(json.dumps(rows, indent=2))
     return 0
@@ -91,7 +123,8 @@ def register_command(subparsers) -> None:
     p.add_argument("--size", type=_parse_size, action="append", help="HxW (repeatable; default 480x640, 256x256)")
     p.add_argument("--repeats", type=int, default=20, help="timed calls per estimator and size")
     p.add_argument("--estimators", nargs="+", default=["orb_ibvs", "artvs_coarse", "artvs_tiled"],
-                   choices=["orb_ibvs", "artvs_coarse", "artvs_tiled"])
-    p.add_argument("--threads", type=int, default=None, help="cv2.setNumThreads (default: OpenCV's choice)")
+                   choices=["orb_ibvs", "artvs_coarse", "artvs_tiled", "artvs_dinov2_coarse", "artvs_dinov2_tiled"])
+    p.add_argument("--device", default="cpu", help="torch device for the random-weight DINOv2 timing")
+    p.add_argument("--threads", type=int, default=None, help="cv2/torch threads (default: their choice)")
     p.add_argument("--json", action="store_true", help="also print the rows as JSON")
     p.set_defaults(func=cmd_bench)

@@ -1,0 +1,32 @@
+# The paper reports the feature baselines as inapplicable on cable picking (too few correspondences on the
+# untextured parts); here they run, and their failures (estimator_failed, few_features) are data.
+# ART-VS baseline on cable picking. descriptor dense_sift is the WEIGHT-FREE stand-in (no DINOv2 weights exist
+# here): results from this config are "ART-VS layout with dense SIFT", not ART-VS with DINOv2. For the real
+# method set descriptor: {type: dinov2, arch: vits14, checkpoint: /path/to/dinov2_vits14_pretrain.pth}.
+scene:
+  type: pybullet_scene
+  name: cable_picking
+robot:
+  type: pybullet_panda
+  gripper_opening: 0.04  # open: the fingers straddle the plug during the task motion
+  camera: {height: 240, width: 320, renderer: tiny}  # the sim default; ORB runs at this native size
+estimator:
+  type: artvs
+  descriptor:
+    type: dense_sift
+  native_hw: [224, 224]   # coarse phase / one tile (the ViT's native input)
+  grid: 2                 # G x G tiles at G*n once the mean pixel error <= tau * initial; grid 1 = ViT-VS
+  tau: 0.2
+  n_pairs: 24
+  pairs_per_tile: 12
+controller:
+  type: ibvs
+  gain: 10.0
+  interaction: current
+loop:
+  rate_hz: 30
+  tau_t_mm: 0.3
+  tau_R_deg: 0.3
+trial:
+  perturbation: large
+  seed: 0
