@@ -25,7 +25,7 @@ from vgmvs import se3
 from vgmvs.interfaces import Robot
 from vgmvs.types import Frame, RobotError
 from vgmvs_pybullet import fastrot
-from vgmvs_pybullet.camera import Renderer, project
+from vgmvs_pybullet.camera import Renderer, load_egl, project
 from vgmvs_pybullet.config import ArmConfig
 
 
@@ -54,6 +54,8 @@ class PybulletArm(Robot):
         self.config = config
         self.client = p.connect(p.DIRECT)
         self._ik_client = p.connect(p.DIRECT)
+        # EGL draws only bodies created after it is loaded: load it before anything else
+        egl = load_egl(self.client) if config.camera.renderer == "egl" else None
         p.setGravity(0.0, 0.0, -config.gravity, physicsClientId=self.client)
         self._dt_phys = 1.0 / config.physics_hz
         p.setTimeStep(self._dt_phys, physicsClientId=self.client)
@@ -98,7 +100,7 @@ class PybulletArm(Robot):
         error = se3.make(se3.rotvec_to_matrix(np.radians(config.mount_error_deg)),
                          np.array(config.mount_error_mm) / 1000.0)
         self.T_e_c_true = self._T_e_c @ error
-        self.camera = Renderer(self.client, config.camera)
+        self.camera = Renderer(self.client, config.camera, egl_loaded=egl)
         # state
         self._t = 0.0
         self._attached: list[tuple[int, np.ndarray]] = []  # (body, T_e_b) carried with the TCP

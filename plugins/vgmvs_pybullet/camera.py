@@ -86,14 +86,18 @@ def _area_downsample(img: np.ndarray, k: int) -> np.ndarray:
 class Renderer:
     """Renders one PyBullet client from an OpenCV camera pose; owns the renderer choice and the intrinsics."""
 
-    def __init__(self, client: int, config: CameraConfig) -> None:
+    def __init__(self, client: int, config: CameraConfig, egl_loaded: bool | None = None) -> None:
+        """``egl_loaded``: the caller already tried to load the EGL plugin (it must be loaded before any body is
+        created, or those bodies are not drawn); None: try here."""
         import pybullet as p
 
         self._p = p
         self.client = client
         self.config = config
         self.renderer = config.renderer
-        if config.renderer == "egl" and not _load_egl(client):
+        if egl_loaded is None and config.renderer == "egl":
+            egl_loaded = load_egl(client)
+        if config.renderer == "egl" and not egl_loaded:
             warnings.warn("eglRenderer plugin failed to load; falling back to TinyRenderer", stacklevel=2)
             self.renderer = "tiny"
         k = config.supersample
@@ -102,7 +106,7 @@ class Renderer:
         self.K_render = intrinsics_from_projection(self._P, *self._hw_hi, self.renderer)
         self.K = downsampled_intrinsics(self.K_render, k)
         self._rng = np.random.default_rng(config.seed)
-        self._renderer_flag = p.ER_BULLET_HARDWARE_OPENGL if self.renderer == "egl" else p.ER_TINY_RENDERER
+        self._renderer_flag = p.ER_TINY_RENDERER  # with the EGL plugin loaded, the plugin renders
 
     def render_raw(self, T_w_c: np.ndarray, segmentation: bool = False):
         """(rgb uint8 (H, W, 3), depth (H, W) m, seg or None) at the render resolution (before downsampling)."""
@@ -145,7 +149,8 @@ class Renderer:
         return rgb, depth
 
 
-def _load_egl(client: int) -> bool:
+def load_egl(client: int) -> bool:
+    """Load the eglRenderer plugin into a client (before creating bodies); False when it cannot."""
     import pybullet as p
 
     try:
