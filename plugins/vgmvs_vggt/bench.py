@@ -13,9 +13,15 @@ from typing import Any
 import numpy as np
 
 
-def _stats(ms: list[float]) -> dict[str, float]:
+def _stats(ms: list[float], cpu_ms: list[float]) -> dict[str, float]:
     a = np.asarray(ms)
-    return {"median_ms": float(np.median(a)), "p90_ms": float(np.percentile(a, 90)), "min_ms": float(a.min())}
+    return {
+        "median_ms": float(np.median(a)),
+        "p90_ms": float(np.percentile(a, 90)),
+        "min_ms": float(a.min()),
+        # process CPU time per call (all threads): robust to other processes sharing the cores
+        "cpu_median_ms": float(np.median(cpu_ms)),
+    }
 
 
 def bench(
@@ -52,24 +58,24 @@ def bench(
     ]
     sync = torch.cuda.synchronize if est.device.type == "cuda" else (lambda: None)
 
-    def timed(fn) -> list[float]:
-        out = []
+    def timed(fn) -> dict[str, float]:
+        wall, cpu = [], []
         for i in range(warmup + iters):
             sync()
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             fn(i)
             sync()
             if i >= warmup:
-                out.append((time.perf_counter() - t0) * 1000.0)
-        return out
+                wall.append((time.perf_counter() - t0) * 1000.0)
+                cpu.append((time.process_time() - c0) * 1000.0)
+        return _stats(wall, cpu)
 
     t0 = time.perf_counter()
     est.set_reference(frames[0])
     sync()
     ref_ms = (time.perf_counter() - t0) * 1000.0
-    cached = timed(lambda i: est.estimate(frames[1 + i % 3]))
-    uncached = timed(lambda i: est.estimate_pair(frames[0].rgb, frames[1 + i % 3].rgb))
-    c, u = _stats(cached), _stats(uncached)
+    c = timed(lambda i: est.estimate(frames[1 + i % 3]))
+    u = timed(lambda i: est.estimate_pair(frames[0].rgb, frames[1 + i % 3].rgb))
     return {
         "preset": preset,
         "variant": variant,
@@ -96,8 +102,9 @@ def format_report(r: dict[str, Any]) -> str:
         f"preset {r['preset']} ({r['variant']}, {r['parameters'] / 1e6:.2f} M params), input {r['input_hw'][0]}x"
         f"{r['input_hw'][1]} -> model {r['model_hw'][0]}x{r['model_hw'][1]}, {r['iters']} iters",
         f"  servo step, reference cached: median {c['median_ms']:.2f} ms  p90 {c['p90_ms']:.2f} ms "
-        f"({1000.0 / c['median_ms']:.1f} Hz)",
-        f"  uncached pair:                median {u['median_ms']:.2f} ms  p90 {u['p90_ms']:.2f} ms",
+        f"({1000.0 / c['median_ms']:.1f} Hz)  min {c['min_ms']:.2f}  cpu {c['cpu_median_ms']:.2f} ms",
+        f"  uncached pair:                median {u['median_ms']:.2f} ms  p90 {u['p90_ms']:.2f} ms  "
+        f"min {u['min_ms']:.2f}  cpu {u['cpu_median_ms']:.2f} ms",
         f"  cached / uncached: {r['cached_over_uncached']:.3f}   set_reference: {r['set_reference_ms']:.1f} ms",
         f"  torch {r['torch']}, device {r['device']}, threads {r['threads']}, dtype {r['dtype']}, "
         f"autocast {r['autocast']}",

@@ -161,30 +161,31 @@ ModelConfig = Annotated[OmegaModelConfig | VggtModelConfig, Field(discriminator=
 
 
 def _omega_small() -> OmegaModelConfig:
-    # Simulator preset (servo step < 33 ms at 240x320 on 2 CPU cores): dim 128 = 2 heads of 64 (the official
-    # head dim), 3 DINOv3 blocks, 4 alternating layers whose inter-frame blocks are register / global /
-    # register / global (register blocks attend over the 1+R special tokens only, so they are nearly free).
+    # Simulator preset (target: servo step < 33 ms at 240x320 on 2 CPU cores): dim 128 = 2 heads of 64 (the
+    # official head dim), 2 DINOv3 blocks, 3 alternating layers whose inter-frame blocks are global / register /
+    # global (a register block attends over the 1+R special tokens only, so it is nearly free; the last global
+    # block only updates the special tokens in the pose-only pass).
     return OmegaModelConfig(
         patch_size=16,
         embed_dim=128,
-        patch_embed=DinoV3Config(depth=3, num_heads=2, ffn_ratio=4.0, n_storage_tokens=4),
+        patch_embed=DinoV3Config(depth=2, num_heads=2, ffn_ratio=4.0, n_storage_tokens=4),
         aggregator=OmegaAggregatorConfig(
-            depth=4,
+            depth=3,
             num_heads=2,
             num_register_tokens=4,
-            register_attention_block_indices=(0, 2),
-            cached_layer_indices=(0, 1, 2, 3),
+            register_attention_block_indices=(1,),
+            cached_layer_indices=(0, 1, 2),
         ),
         camera_head=OmegaCameraHeadConfig(trunk_depth=2, num_heads=4, ffn_ratio=2.0),
         dense_head=OmegaDenseHeadConfig(
-            features=32, out_channels=(32, 64, 128, 128), intermediate_layer_idx=(0, 1, 2, 3)
+            features=32, out_channels=(32, 64, 128, 128), intermediate_layer_idx=(0, 1, 2, 2)
         ),
     )
 
 
 def _omega_base() -> OmegaModelConfig:
     # A larger simulator preset (dim 192 = 3 heads of 64, 4 DINOv3 blocks, 4 layers, one register block);
-    # about 2.7x the compute of vggt_omega_small.
+    # about 3x the compute of vggt_omega_small.
     return OmegaModelConfig(
         patch_size=16,
         embed_dim=192,
@@ -222,11 +223,11 @@ def _omega_tiny() -> OmegaModelConfig:
 
 
 def _vggt_small() -> VggtModelConfig:
-    # VGGT counterpart of vggt_omega_small: dim 128 = 2 heads of 64, 3 DINOv2 blocks, 3 frame+global layers.
+    # VGGT counterpart of vggt_omega_small: dim 128 = 2 heads of 64, 2 DINOv2 blocks, 3 frame+global layers.
     return VggtModelConfig(
         patch_size=14,
         embed_dim=128,
-        patch_embed=DinoV2Config(depth=3, num_heads=2, img_size=224),
+        patch_embed=DinoV2Config(depth=2, num_heads=2, img_size=224),
         aggregator=VggtAggregatorConfig(depth=3, num_heads=2, num_register_tokens=4),
         camera_head=VggtCameraHeadConfig(trunk_depth=2, num_heads=4, mlp_ratio=2.0, num_iterations=4),
         dense_head=VggtDenseHeadsConfig(
