@@ -11,6 +11,7 @@ string metadata ``vgmvs_format = "vggt_camera_head/1"``, ``variant``, ``camera_h
 
 from __future__ import annotations
 
+import functools
 import json
 from pathlib import Path
 from typing import Any
@@ -67,6 +68,7 @@ def detect_variant(sd: dict[str, Tensor]) -> str:
     )
 
 
+@functools.lru_cache(maxsize=32)
 def _expected_shapes(cfg: OmegaModelConfig | VggtModelConfig, enable_depth: bool) -> dict[str, tuple[int, ...]]:
     from .model import build_model
 
@@ -104,10 +106,14 @@ def detect_preset(sd: dict[str, Tensor], enable_depth: bool = False) -> str:
     drop = () if enable_depth else DENSE_PREFIXES[variant]
     core = {k: v for k, v in sd.items() if not k.startswith(drop)} if drop else sd
     best: tuple[int, str, tuple] | None = None
-    for name in PRESETS:
+    cam = sd.get("aggregator.camera_token")
+    names = [n for n in PRESETS if preset(n).variant == variant]
+    # presets with the checkpoint's width first (building a 1B model, even on meta, takes seconds)
+    names.sort(key=lambda n: cam is None or preset(n).embed_dim != cam.shape[-1])
+    for name in names:
         cfg = preset(name)
-        if cfg.variant != variant:
-            continue
+        if best is not None and cam is not None and cfg.embed_dim != cam.shape[-1]:
+            break
         diff = diff_state_dict(_expected_shapes(cfg, enable_depth), core)
         n = sum(len(d) for d in diff)
         if n == 0:
