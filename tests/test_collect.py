@@ -343,3 +343,35 @@ def test_collect_rerun_recording(tmp_path, registry):
     assert len(labels) == 16
     images = [r for r in rows["/world/camera/image"] if r.get("EncodedImage:blob") is not None]
     assert len(images) == 4  # samples 0, 4, 8, 12
+
+
+def test_collect_in_pybullet_scene(tmp_path, registry):
+    """A few frames in a real scene (Panda, cable_picking, 48x64): rendered images, consistent labels."""
+    pytest.importorskip("pybullet")
+    if "pybullet_scene" not in registry.entries["scene"]:
+        pytest.skip("the PyBullet plugin is not registered")
+    cfg = parse_collect_config({
+        "scene": {"type": "pybullet_scene", "name": "cable_picking"},
+        "robot": {"type": "pybullet_panda", "camera": {"height": 48, "width": 64, "depth": False}},
+        "spiral": {"r_max_mm": 10, "length_mm": 30, "turns": 1, "duration_s": 0.5, "camera_fps": 10},
+        "capture": {"progress": False},
+    })
+    summary = collect(cfg, tmp_path / "ds", registry=registry)
+    assert summary.complete, summary.status
+    ds = SceneDataset(tmp_path / "ds")
+    assert len(ds) == 6 and ds.meta["axis_source"] == "task"
+    images = np.stack([ds.image(i) for i in range(len(ds))]).astype(float)
+    assert images.std() > 5.0  # rendered, not blank
+    assert np.abs(images[-1] - images[0]).mean() > 1.0  # the view changes along the sweep
+    # the reference is at the scene's target (IK at rest), and the label stream matches the robot's own poses
+    d0 = se3.inv(np.asarray(ds.meta["T_w_e0_target"])) @ ds.T_w_e0
+    assert se3.translation_norm(d0) * 1000.0 < 0.05
+    assert max(r["pair_error_mm"] for r in ds.rows) < 0.05
+    T_e_c_true = np.asarray(ds.meta["T_e_c_true"])
+    for i in range(len(ds)):
+        np.testing.assert_allclose(np.reshape(ds.rows[i]["T_w_c"], (4, 4)), ds.T_w_e[i] @ T_e_c_true, atol=1e-6)
+    # the arm really follows the spiral: it ends near the planned end, 30 mm up the approach axis
+    spiral = ConicalSpiral(ds.T_w_e0, ds.T_e_c, ds.meta["spiral"]["look_at_w"], ds.meta["spiral"]["axis_w"],
+                           cfg.spiral)
+    rel = (ds.T_w_e[-1] @ ds.T_e_c)[:3, 3] - spiral.apex
+    assert float(rel @ spiral.axis) == pytest.approx(0.03, abs=0.01)

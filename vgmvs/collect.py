@@ -165,13 +165,15 @@ def approach_axis(scene: Any, T_w_e0: np.ndarray, T_e_c: np.ndarray,
 
     Priority: an explicit ``axis_w``; the opposite of the scene's task motion (``scene.task`` or
     ``scene.config.task`` with an ``axis_e`` in the TCP frame, like :class:`vgmvs.task.LinearTask`); the
-    camera's -z at the target (backing away from what it looks at).
+    camera's -z at the target (backing away from what it looks at). The task is looked for as ``scene.task``,
+    ``scene.spec.task`` and ``scene.config.task``.
     """
     if axis_w is not None:
         return _unit(axis_w, "spiral.axis_w"), "spiral.axis_w"
     task = getattr(scene, "task", None)
-    if task is None:
-        task = getattr(getattr(scene, "config", None), "task", None)
+    for holder in ("spec", "config"):  # PybulletScene keeps it in .spec, KinematicScene in .config
+        if task is None:
+            task = getattr(getattr(scene, holder, None), "task", None)
     axis_e = getattr(task, "axis_e", None)
     if axis_e is not None:
         return -(T_w_e0[:3, :3] @ _unit(axis_e, "task.axis_e")), "task"

@@ -1,0 +1,25 @@
+# Scene data for the metric adapters (paper Sec. III-E / IV-A) in the PyBullet ram_insertion scene: a conical
+# spiral (r_max 10 cm, 30 cm along the approach axis opposite to the task motion, 8 turns, 1 deg jitter),
+# two minutes at 90 Hz: 10 801 image–pose pairs (reference included). Resumable: rerun the same command.
+#   vgmvs collect configs/collect/ram_insertion.yaml --out data/ram_insertion
+# Small sets: --set capture.max_frames=500, or --set capture.thin=9 (10 Hz, 1 201 frames).
+scene:
+  type: pybullet_scene
+  name: ram_insertion
+robot:
+  type: pybullet_thor
+  camera: {height: 240, width: 320, renderer: tiny, fps: 90}
+spiral:
+  r_max_mm: 100
+  length_mm: 300
+  turns: 8
+  rotation_jitter_deg: 1.0
+  duration_s: 120
+  camera_fps: 90
+  seed: 0
+capture:
+  control_hz: 240
+  thin: 1
+record:
+  rerun: null
+  image_every: 30
