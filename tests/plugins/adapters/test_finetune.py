@@ -132,3 +132,34 @@ def test_adapter_errors_are_clear(tmp_path):
         FinetuneAdapter(FinetuneConfig(path=str(tmp_path / "missing.safetensors")))
     with pytest.raises(RuntimeError, match="adapter.path"):
         FinetuneAdapter().attach(object())
+
+
+def test_run_config_loads_the_artifact(tmp_path, data):
+    """`adapter: {type: finetune, path}` in a run config: the runner builds it, attaches the head, and a short
+    trial runs (a random-weight head does not converge: that is a result, not a crash)."""
+    import yaml
+
+    from vgmvs.config import load_run_config
+    from vgmvs.runner import build_components, run_trial
+
+    out = _train(tmp_path, data, epochs=1)
+    run = yaml.safe_load(open("configs/kinematic_oracle.yaml"))
+    run["estimator"] = {"type": "vggt_omega", "preset": "vggt_omega_tiny", "allow_random_weights": True,
+                        "device": "cpu", "threads": 1}
+    run["adapter"] = {"type": "finetune", "path": str(out)}
+    run["loop"]["timeout_s"] = 0.2
+    run["record"] = {"plot": False}
+    (tmp_path / "run.yaml").write_text(yaml.safe_dump(run))
+    cfg = load_run_config(tmp_path / "run.yaml")
+    parts = build_components(cfg)
+    try:
+        assert isinstance(parts.adapter, FinetuneAdapter)
+        np.testing.assert_allclose(parts.adapter.T_e_c, read_artifact_meta(out)["T_e_c"])
+        head = read_head(out)
+        for k, v in parts.estimator.model.camera_head.state_dict().items():
+            torch.testing.assert_close(v, head[f"camera_head.{k}"], atol=0, rtol=0)
+        result = run_trial(cfg, parts)
+    finally:
+        parts.close()
+    assert result.reason in ("timeout", "converged", "workspace", "estimator_failed")
+    assert result.iterations > 0
