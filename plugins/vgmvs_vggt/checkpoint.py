@@ -202,7 +202,8 @@ def save_camera_head(model: nn.Module, path: str | Path, extra: dict[str, Any] |
 
 
 def load_camera_head(model: nn.Module, path: str | Path) -> dict[str, Any]:
-    """Load a ``save_camera_head`` file into ``model.camera_head`` (strict); returns its ``extra`` dict."""
+    """Load a ``save_camera_head`` file into ``model.camera_head`` (strict over the ``camera_head.*`` tensors;
+    other tensors in the file are ignored); returns its ``extra`` dict."""
     from safetensors import safe_open
 
     p = Path(path)
@@ -217,7 +218,8 @@ def load_camera_head(model: nn.Module, path: str | Path) -> dict[str, Any]:
         raise CheckpointError(
             f"{p}: camera head of a {meta.get('variant')} model, this model is {model.config.variant}"
         )
-    sd = {k[len("camera_head.") :]: v for k, v in tensors.items()}
+    # other tensors in the file (e.g. an adapter's own state) are left to their owner
+    sd = {k[len("camera_head.") :]: v for k, v in tensors.items() if k.startswith("camera_head.")}
     expected = {k: tuple(v.shape) for k, v in model.camera_head.state_dict().items()}
     missing, unexpected, shape = diff_state_dict(expected, sd)
     if missing or unexpected or shape:
