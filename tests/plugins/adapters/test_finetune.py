@@ -44,7 +44,7 @@ def _assert_same_heads(a, b, atol=0.0):
 def test_training_writes_artifact_logs_and_improves(tmp_path, data):
     """Artifact with head + learned T_e_c + config; a CSV row per epoch (0 = before training); the held-out
     rotation error drops from the random head's."""
-    out = _train(tmp_path, data, epochs=4)
+    out = _train(tmp_path, data, epochs=4, rerun=str(tmp_path / "ft.rrd"))
     meta = read_artifact_meta(out)
     assert meta["finished"] and meta["epochs_done"] == 4
     assert meta["train"]["epochs"] == 4 and meta["train"]["p_id"] == 0.01
@@ -61,6 +61,11 @@ def test_training_writes_artifact_logs_and_improves(tmp_path, data):
     err = meta["T_e_c_error_to_true"]
     assert err["translation_mm"] == pytest.approx(np.linalg.norm(T[:3, 3] - true[:3, 3]) * 1000)
     assert float(rows[-1]["T_e_c_err_deg"]) == pytest.approx(np.degrees(se3.angle_between(T, true)), abs=1e-6)
+    from vgmvs.recording import read_recording
+
+    rrd = read_recording(tmp_path / "ft.rrd")
+    loss = [r for r in rrd["/train/loss"] if r["step"] is not None]
+    assert len(loss) == 4 and "/val/val_t_mm_mean" in rrd
 
 
 def test_interrupted_run_resumes_where_it_stopped(tmp_path, data):
