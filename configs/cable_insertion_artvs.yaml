@@ -19,9 +19,11 @@ estimator:
   tau: 0.2
   n_pairs: 24
   pairs_per_tile: 12
+  tool_mask:              # the fingers and the held part move with the camera: zero feature error at any pose
+    auto: true            # mask pixels whose depth equals the reference's on the start frame
 controller:
   type: ibvs
-  gain: 10.0
+  gain: 30.0              # 1/s; lambda * dt = 1 at 30 Hz
   interaction: current
 loop:
   rate_hz: 30

@@ -13,9 +13,11 @@ estimator:
   geometric: fundamental   # RANSAC model: fundamental | homography | none
   grid: [8, 8]             # spatial spread of the kept matches
   per_cell: 4
+  tool_mask:              # the fingers and the held part move with the camera: zero feature error at any pose
+    auto: true            # mask pixels whose depth equals the reference's on the start frame
 controller:
   type: ibvs
-  gain: 10.0               # 1/s; lambda * dt = 1/3 at 30 Hz
+  gain: 30.0               # 1/s; lambda * dt = 1 at 30 Hz (a Gauss-Newton step per tick)
   interaction: current     # L from the current points and current depth (the baselines' choice)
   max_linear_speed: 0.1    # m/s, the whole twist is scaled to respect both limits
   max_angular_speed: 0.5   # rad/s

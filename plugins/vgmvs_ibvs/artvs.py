@@ -12,6 +12,7 @@ Matched points are patch centres mapped back to the original pixels; depths come
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,7 +21,7 @@ from vgmvs.interfaces import Estimator
 from vgmvs.types import EstimationError, Frame, PointFeatures
 from vgmvs_ibvs.config import ArtVsConfig
 from vgmvs_ibvs.descriptors import DenseDescriptor, make_descriptor
-from vgmvs_ibvs.features import build_features
+from vgmvs_ibvs.features import ToolMask, build_features
 
 log = logging.getLogger(__name__)
 
@@ -51,15 +52,23 @@ def patch_centres(gh: int, gw: int, patch: int) -> np.ndarray:
     return np.stack([u.ravel(), v.ravel()], axis=1)
 
 
+KeepFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
 def match_maps(ref: np.ndarray, cur: np.ndarray, patch: int, k: int, min_sim: float = -1.0,
-               offset: tuple[float, float] = (0.0, 0.0), tile: int = 0) -> Matches:
-    """Top-k mutual-NN pairs between two (gh, gw, C) maps; pixel coords shifted by ``offset`` (u, v)."""
+               offset: tuple[float, float] = (0.0, 0.0), tile: int = 0, keep_fn: KeepFn | None = None) -> Matches:
+    """Top-k mutual-NN pairs between two (gh, gw, C) maps; pixel coords shifted by ``offset`` (u, v).
+
+    ``keep_fn(uv_ref, uv_cur) -> bool mask`` drops pairs (e.g. on the tool) before the top-k cut.
+    """
     gh, gw, C = ref.shape
     ia, ib, sim = mutual_nearest(ref.reshape(-1, C), cur.reshape(-1, C))
+    uv = patch_centres(gh, gw, patch) + np.asarray(offset, dtype=np.float64)
     keep = sim >= min_sim
+    if keep_fn is not None:
+        keep &= keep_fn(uv[ia], uv[ib])
     ia, ib, sim = ia[keep], ib[keep], sim[keep]
     order = np.argsort(-sim, kind="stable")[:k]
-    uv = patch_centres(gh, gw, patch) + np.asarray(offset, dtype=np.float64)
     return Matches(uv[ia[order]], uv[ib[order]], sim[order], np.full(len(order), tile))
 
 
@@ -72,7 +81,7 @@ def split_tiles(images: np.ndarray, grid: int) -> np.ndarray:
 
 
 def match_tiled(ref_tiles: np.ndarray, cur_tiles: np.ndarray, grid: int, patch: int, per_tile: int, k: int,
-                min_sim: float = -1.0) -> Matches:
+                min_sim: float = -1.0, keep_fn: KeepFn | None = None) -> Matches:
     """Tile k of the reference against tile k of the current image only; pool, rank by similarity, keep top k.
 
     ref_tiles, cur_tiles: (G*G, gh, gw, C) descriptor maps, tiles row-major. Coordinates are in the G*n image.
@@ -82,7 +91,7 @@ def match_tiled(ref_tiles: np.ndarray, cur_tiles: np.ndarray, grid: int, patch: 
     for t in range(grid * grid):
         r, c = divmod(t, grid)
         parts.append(match_maps(ref_tiles[t], cur_tiles[t], patch, per_tile, min_sim,
-                                offset=(c * gw * patch, r * gh * patch), tile=t))
+                                offset=(c * gw * patch, r * gh * patch), tile=t, keep_fn=keep_fn))
     uv_ref = np.concatenate([m.uv_ref for m in parts])
     uv_cur = np.concatenate([m.uv_cur for m in parts])
     sim = np.concatenate([m.sim for m in parts])
@@ -140,6 +149,8 @@ class ArtVsEstimator(Estimator):
         if config.descriptor.type != "dinov2":
             log.warning("artvs runs with descriptor %s: results are labelled as such", self.label)
         self.switch = TilingSwitch(config.tau, enabled=config.grid > 1)
+        t = config.tool_mask
+        self.tool = ToolMask(t.auto, t.tol_m, t.dilate_px, exclude_boxes=t.exclude_boxes)
         self._ref: Frame | None = None
         self._ref_coarse: np.ndarray | None = None
         self._ref_tiles: np.ndarray | None = None
@@ -161,16 +172,25 @@ class ArtVsEstimator(Estimator):
         self._ref_coarse = self._coarse_map(frame.rgb)
         self._ref_tiles = self._tile_maps(frame.rgb) if self.config.grid > 1 else None
         self.switch.reset()
+        self.tool.set_reference(frame)
 
     def match(self, frame: Frame) -> tuple[Matches, tuple[int, int]]:
         """Matches for the current phase and the resized size their coordinates refer to."""
         c = self.config
         p = self.descriptor.patch
+        self.tool.update(frame)
+        hw = self.tiled_hw if self.switch.tiled else c.native_hw
+        keep_fn = None
+        if self.tool.mask is not None and self.tool.mask.any():
+            def keep_fn(uv_ref: np.ndarray, uv_cur: np.ndarray) -> np.ndarray:
+                return ~(self.tool.excluded(to_original(uv_ref, hw, self._ref.hw))
+                         | self.tool.excluded(to_original(uv_cur, hw, frame.hw)))
         if self.switch.tiled:
             cur = self._tile_maps(frame.rgb)
             return match_tiled(self._ref_tiles, cur, c.grid, p, c.pairs_per_tile, c.n_pairs,
-                               c.min_similarity), self.tiled_hw
-        return match_maps(self._ref_coarse, self._coarse_map(frame.rgb), p, c.n_pairs, c.min_similarity), c.native_hw
+                               c.min_similarity, keep_fn), hw
+        return match_maps(self._ref_coarse, self._coarse_map(frame.rgb), p, c.n_pairs, c.min_similarity,
+                          keep_fn=keep_fn), hw
 
     def estimate(self, frame: Frame) -> PointFeatures:
         if self._ref is None:

@@ -50,6 +50,18 @@ class IbvsConfig(_Strict):
     min_points: int = Field(4, ge=3)  # fewer features -> EstimationError("few_features")
 
 
+Box = tuple[float, float, float, float]
+
+
+class ToolMaskConfig(_Strict):
+    """Exclude pixels showing what moves with the camera (fingers, held part): their feature error is always 0."""
+
+    auto: bool = False  # build the mask from depth on the start frame (pixels whose depth equals the reference's)
+    tol_m: float = Field(0.001, gt=0)  # m, |depth - reference depth| below which a pixel counts as static
+    dilate_px: int = Field(4, ge=0)  # grow the automatic mask by this many pixels
+    exclude_boxes: list[Box] = []  # fixed image boxes (u0, v0, u1, v1) as fractions of width / height
+
+
 class OrbIbvsConfig(_Strict):
     """ORB keypoints on the reference and the current image (native resolution) -> matched points."""
 
@@ -66,6 +78,7 @@ class OrbIbvsConfig(_Strict):
     per_cell: int = Field(4, ge=1)  # best (lowest-distance) matches kept per grid cell
     max_points: int = Field(200, ge=4)  # cap on returned points
     min_points: int = Field(4, ge=4)  # fewer non-collinear points -> EstimationError("few_features")
+    tool_mask: ToolMaskConfig = ToolMaskConfig()  # off by default
 
 
 class DenseSiftConfig(_Strict):
@@ -103,6 +116,7 @@ class ArtVsConfig(_Strict):
     n_pairs: int = Field(24, ge=4)  # pairs returned per frame (top by cosine similarity)
     pairs_per_tile: int = Field(12, ge=1)  # pairs kept per tile before pooling
     min_similarity: float = Field(0.0, ge=-1, le=1)  # cosine similarity below which a mutual match is dropped
+    tool_mask: ToolMaskConfig = ToolMaskConfig()  # off by default
 
     @model_validator(mode="after")
     def _check(self) -> ArtVsConfig:

@@ -42,6 +42,63 @@ def grid_select(uv: np.ndarray, score: np.ndarray, hw: tuple[int, int], grid: tu
     return np.sort(kept)
 
 
+class ToolMask:
+    """Pixels showing things that move with the camera (gripper fingers, the held part), found from depth.
+
+    Such points have zero feature error whatever the pose, so they pull the IBVS error to zero and stop the
+    camera at a wrong pose. Where the tool is rigid with the camera its depth at a pixel never changes: on the
+    first frame whose depth differs from the reference's over most of the image (the start pose), pixels whose
+    depth is unchanged to ``tol_m`` form the mask (opened, then dilated by ``dilate_px``); it is then frozen.
+    ``exclude_boxes`` (fractions of the image: u0, v0, u1, v1) are added to it from the start.
+    """
+
+    def __init__(self, auto: bool, tol_m: float = 0.001, dilate_px: int = 4, max_fraction: float = 0.6,
+                 exclude_boxes: list[tuple[float, float, float, float]] | None = None) -> None:
+        self.auto = auto
+        self.tol_m = tol_m
+        self.dilate_px = dilate_px
+        self.max_fraction = max_fraction
+        self.exclude_boxes = list(exclude_boxes or [])
+        self.mask: np.ndarray | None = None  # (H, W) bool, True = excluded
+        self.frozen = False
+        self._ref_depth: np.ndarray | None = None
+
+    def set_reference(self, reference: Frame) -> None:
+        h, w = reference.hw
+        self.mask = np.zeros((h, w), dtype=bool)
+        for u0, v0, u1, v1 in self.exclude_boxes:
+            self.mask[int(v0 * h):int(np.ceil(v1 * h)), int(u0 * w):int(np.ceil(u1 * w))] = True
+        self._ref_depth = None if reference.depth is None else np.asarray(reference.depth, dtype=np.float64)
+        self.frozen = not self.auto or self._ref_depth is None
+
+    def update(self, frame: Frame) -> None:
+        """Try to build the automatic part from this frame (once)."""
+        if self.frozen or frame.depth is None or frame.hw != self._ref_depth.shape:
+            return
+        import cv2
+
+        d, d0 = np.asarray(frame.depth, dtype=np.float64), self._ref_depth
+        valid = np.isfinite(d) & np.isfinite(d0)
+        static = valid & (np.abs(d - d0) < self.tol_m)
+        if static.sum() > self.max_fraction * max(valid.sum(), 1):
+            return  # the camera has (nearly) not moved yet: cannot tell the tool from the scene
+        k = np.ones((5, 5), np.uint8)
+        m = cv2.morphologyEx(static.astype(np.uint8), cv2.MORPH_OPEN, k)
+        if self.dilate_px > 0:
+            m = cv2.dilate(m, np.ones((2 * self.dilate_px + 1,) * 2, np.uint8))
+        self.mask |= m.astype(bool)
+        self.frozen = True
+
+    def excluded(self, uv: np.ndarray) -> np.ndarray:
+        """(N,) True for pixels inside the mask."""
+        if self.mask is None or not self.mask.any():
+            return np.zeros(len(uv), dtype=bool)
+        h, w = self.mask.shape
+        ui = np.clip(np.rint(uv[:, 0]).astype(int), 0, w - 1)
+        vi = np.clip(np.rint(uv[:, 1]).astype(int), 0, h - 1)
+        return self.mask[vi, ui]
+
+
 def build_features(frame: Frame, reference: Frame, uv: np.ndarray, uv_star: np.ndarray, min_points: int,
                    Z_star: np.ndarray | None = None, info: dict[str, Any] | None = None) -> PointFeatures:
     """PointFeatures from matched pixels: normalized coordinates, depths from the depth images, checks.

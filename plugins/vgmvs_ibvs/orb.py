@@ -12,7 +12,7 @@ import numpy as np
 from vgmvs.interfaces import Estimator
 from vgmvs.types import EstimationError, Frame, PointFeatures
 from vgmvs_ibvs.config import OrbIbvsConfig
-from vgmvs_ibvs.features import build_features, grid_select, to_gray
+from vgmvs_ibvs.features import ToolMask, build_features, grid_select, to_gray
 from vgmvs_ibvs.interaction import sample_depth
 
 
@@ -31,6 +31,8 @@ class OrbIbvsEstimator(Estimator):
         self._ref_uv = np.zeros((0, 2))
         self._ref_desc: np.ndarray | None = None
         self._ref_Z: np.ndarray | None = None
+        t = config.tool_mask
+        self.tool = ToolMask(t.auto, t.tol_m, t.dilate_px, exclude_boxes=t.exclude_boxes)
 
     def _detect(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         kps, desc = self._orb.detectAndCompute(to_gray(rgb), None)
@@ -42,6 +44,7 @@ class OrbIbvsEstimator(Estimator):
         self._ref = frame
         self._ref_uv, self._ref_desc = self._detect(frame.rgb)
         self._ref_Z = sample_depth(frame.depth, self._ref_uv)
+        self.tool.set_reference(frame)
 
     def match(self, desc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(query indices into current, train indices into reference, Hamming distances)."""
@@ -82,6 +85,10 @@ class OrbIbvsEstimator(Estimator):
         if desc is None or len(uv_all) < c.min_points:
             raise EstimationError(f"current image has {len(uv_all)} ORB keypoints", reason="few_features")
         qi, ti, dist = self.match(desc)
+        self.tool.update(frame)
+        free = ~(self.tool.excluded(uv_all[qi]) | self.tool.excluded(self._ref_uv[ti]))
+        n_masked = int((~free).sum())
+        qi, ti, dist = qi[free], ti[free], dist[free]
         n_matches = len(qi)
         if n_matches < c.min_points:
             raise EstimationError(f"{n_matches} ORB matches, need {c.min_points}", reason="few_features")
@@ -89,7 +96,8 @@ class OrbIbvsEstimator(Estimator):
         qi, ti, dist = qi[inl], ti[inl], dist[inl]
         keep = grid_select(uv_all[qi], dist, frame.hw, c.grid, c.per_cell, c.max_points)
         qi, ti = qi[keep], ti[keep]
-        info = {"n_keypoints": len(uv_all), "n_matches": n_matches, "n_inliers": int(inl.sum()), "n_kept": len(qi)}
+        info = {"n_keypoints": len(uv_all), "n_matches": n_matches, "n_inliers": int(inl.sum()), "n_kept": len(qi),
+                "n_masked": n_masked}
         Z_star = None if self._ref_Z is None else self._ref_Z[ti]
         return build_features(frame, self._ref, uv_all[qi], self._ref_uv[ti], c.min_points, Z_star=Z_star,
                               info=info)

@@ -50,29 +50,35 @@ class PlaneRobot:
     """Factory for a kinematic robot whose wrist camera renders the textured plane (vgmvs_ibvs.synthetic)."""
 
     @staticmethod
-    def make(hw=(240, 320), fx=300.0, **robot_kw):
-        from vgmvs_ibvs.synthetic import PlaneCamera
+    def make(hw=(240, 320), fx=300.0, tool_rows: tuple[int, int] | None = None, **robot_kw):
+        """``tool_rows``: image rows (start, stop) covered by a textured 'held part' rigid with the camera."""
+        from vgmvs_ibvs.synthetic import PlaneCamera, make_texture
         from vgmvs_reference import KinematicRobot, KinematicRobotConfig
 
         camera = PlaneCamera(hw, fx)
+        tool = make_texture(512, seed=5)[: hw[0], : hw[1]] if tool_rows else None
 
         class _Robot(KinematicRobot):
             def capture(self) -> Frame:
                 frame = camera.render(self.true_T_w_c(), timestamp=self.time())
                 frame.T_w_e = self.ee_pose()
+                if tool is not None:
+                    r0, r1 = tool_rows
+                    frame.rgb[r0:r1] = tool[r0:r1, : hw[1]]
+                    frame.depth[r0:r1] = 0.05
                 return frame
 
         return _Robot(KinematicRobotConfig(**robot_kw)), camera
 
 
-def servo_on_plane(estimator, T_c0_c, controller_cfg, loop_cfg, height=0.2):
+def servo_on_plane(estimator, T_c0_c, controller_cfg, loop_cfg, height=0.2, tool_rows=None):
     """Reference 0.2 m above the plane, start displaced by T_c0_c (camera frame); returns (reason, records, T_c0_c)."""
     from vgmvs_ibvs.controller import IbvsController
     from vgmvs_ibvs.synthetic import looking_down
 
     from vgmvs.loop import servo
 
-    robot, _ = PlaneRobot.make()
+    robot, _ = PlaneRobot.make(tool_rows=tool_rows)
     T_w_c0 = looking_down(height)
     T_w_e0 = T_w_c0 @ se3.inv(robot.T_e_c)
     robot.reset(T_w_e0)

@@ -86,3 +86,19 @@ def test_orb_ibvs_converges_on_textured_plane():
     assert records[0].e_t_mm > 25
     assert se3.translation_norm(T_err) * 1000 < 1.5
     assert math.degrees(se3.angle(T_err)) < 0.5
+
+
+def test_held_part_in_view_stops_orb_ibvs_short_unless_masked():
+    """A textured part rigid with the camera (rows 150-240, like the held DIMM) has zero feature error at every
+    pose: unmasked, ORB-IBVS 'converges' > 5 mm off; the automatic depth tool mask brings it within 2.5 mm."""
+    T_c0_c = se3.make(se3.rotvec_to_matrix(np.radians([3, -2, 5])), [0.015, -0.01, -0.02])
+    results = {}
+    for auto in (False, True):
+        est = OrbIbvsEstimator(OrbIbvsConfig(tool_mask={"auto": auto}))
+        reason, _, T_err = servo_on_plane(est, T_c0_c, IbvsConfig(gain=30.0), LoopConfig(timeout_s=10.0),
+                                          tool_rows=(150, 240))
+        results[auto] = (reason, se3.translation_norm(T_err) * 1000, est.tool)
+    assert results[False][1] > 5.0
+    reason, e_t_mm, tool = results[True]
+    assert reason == "converged" and e_t_mm < 2.5
+    assert tool.frozen and tool.mask[150:].mean() > 0.95 and tool.mask[:140].mean() < 0.05
