@@ -181,6 +181,32 @@ def test_bench_outputs_on_the_kinematic_robot(tmp_path):
     assert "vgmvs bench test.yaml" in readme and "ground truth + noise" in readme and "numpy" in readme
 
 
+def test_reuse_modes_give_the_same_trials(tmp_path):
+    """Keeping the world, keeping only perception or rebuilding all: the same records (kinematic robot)."""
+    doc = _bench_dict(trials=2)
+    doc["tasks"]["kin"]["methods"] = ["noisy"]
+    doc["tasks"]["kin"]["settings"] = ["small"]
+    docs = []
+    for mode in ("all", "perception", "none"):
+        run_bench(parse_bench_config({**doc, "reuse": mode}), tmp_path / mode)
+        res = json.loads((tmp_path / mode / "results.json").read_text())
+        docs.append(strip_timing(res["trials"]))
+    assert docs[0] == docs[1] == docs[2]
+
+
+def test_record_trial_writes_one_rerun_recording_per_method(tmp_path):
+    doc = _bench_dict(trials=1, record_trial=True)
+    doc["tasks"]["kin"]["methods"] = ["exact", "noisy"]
+    doc["tasks"]["kin"]["settings"] = ["large"]
+    run_bench(parse_bench_config(doc), tmp_path)
+    trials = json.loads((tmp_path / "results.json").read_text())["trials"]
+    recorded = sorted(t["id"] for t in trials if t.get("recording"))
+    assert recorded == ["kin/large/exact/0", "kin/large/noisy/0"]  # the plotted cell's trial, every method
+    for t in trials:
+        if t.get("recording"):
+            assert (tmp_path / t["recording"]).stat().st_size > 1000
+
+
 def test_table_layout_writes_group_names_once():
     bench = parse_bench_config(_bench_dict(trials=1))
     base = {"trials": 1, "conv_rate": 100.0, "e_t_mm": 1.0, "e_R_deg": 1.0, "iterations": 3.0, "success_rate": None,
@@ -200,8 +226,8 @@ def _write_yaml(path: Path, doc) -> Path:
 
 
 def test_killed_bench_resumes_to_the_same_results(tmp_path):
-    """Kill the bench (two workers) after 4 trials, tear the log's last line, resume: same results.json."""
-    doc = _bench_dict(trials=3)
+    """Kill the bench (two workers) after 3 trials, tear the log's last line, resume: same results.json."""
+    doc = _bench_dict(trials=2)
     doc["tasks"]["kin"]["methods"] = ["exact", "noisy"]
     cfg = _write_yaml(tmp_path / "bench.yaml", doc)
 
@@ -209,18 +235,18 @@ def test_killed_bench_resumes_to_the_same_results(tmp_path):
     run_bench(cfg, full)
 
     part = tmp_path / "part"
-    env = {**os.environ, ABORT_ENV: "4"}
+    env = {**os.environ, ABORT_ENV: "3"}
     with open(tmp_path / "killed.log", "w") as log:
         proc = subprocess.run([sys.executable, "-m", "vgmvs.cli", "bench", str(cfg), "--out", str(part),
                                "--workers", "2", "--no-progress"], env=env, stdout=log, stderr=log, timeout=120)
     assert proc.returncode == 137, (tmp_path / "killed.log").read_text()
     lines = (part / LOG_NAME).read_text().splitlines()
-    assert len(lines) == 4 and not (part / "results.json").exists()
+    assert len(lines) == 3 and not (part / "results.json").exists()
     with open(part / LOG_NAME, "a") as f:
-        f.write('{"id": "kin/large/noisy/2", "reas')  # killed while writing a line
+        f.write('{"id": "kin/large/noisy/1", "reas')  # killed while writing a line
 
     resumed = run_bench(cfg, part, resume=True)
-    assert resumed.ran == 12 - 4
+    assert resumed.ran == 8 - 3
     a = json.loads((full / "results.json").read_text())
     b = json.loads((part / "results.json").read_text())
     assert strip_timing(a) == strip_timing(b)

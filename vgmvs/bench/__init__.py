@@ -52,8 +52,12 @@ def run_bench(config: BenchConfig | str | Path, out_dir: str | Path, *, trials: 
               workers: int = 1, resume: bool = False, tasks: list[str] | None = None,
               settings: list[str] | None = None, methods: list[str] | None = None,
               record_trial: bool | None = None, progress: bool = False, command: str | None = None,
-              publish: str | Path | None = None) -> BenchOutcome:
-    """Run (or resume) a bench and write its outputs into ``out_dir``; see the module docstring."""
+              publish: str | Path | None = None, report_only: bool = False) -> BenchOutcome:
+    """Run (or resume) a bench and write its outputs into ``out_dir``; see the module docstring.
+
+    ``report_only`` (with ``resume``) writes the outputs from the trials finished so far and runs nothing
+    (inspect a bench that is still running, or was interrupted).
+    """
     from vgmvs.bench import engine, plots, report
     from vgmvs.plugins import default_registry
 
@@ -68,8 +72,8 @@ def run_bench(config: BenchConfig | str | Path, out_dir: str | Path, *, trials: 
     out = Path(out_dir)
     filters = {"trials": trials, "tasks": tasks, "settings": settings, "methods": methods}
     done = engine.prepare_dir(out, bench, plan, resume, filters)
-    todo = [t for t in plan if t.id not in done]
-    on_done, close = engine.progress_callback(len(plan), len(done)) if progress else (None, lambda: None)
+    todo = [] if report_only else [t for t in plan if t.id not in done]
+    on_done, close = engine.progress_callback(len(plan), len(done)) if progress and todo else (None, lambda: None)
     try:
         new = engine.run_plan(todo, out, workers=workers, reuse=bench.reuse, on_done=on_done)
     finally:

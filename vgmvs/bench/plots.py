@@ -92,8 +92,12 @@ def plot_fig3(series: dict[str, dict[str, np.ndarray]], path: Path, title: str) 
 def write_fig3(out_dir: Path, bench: Any, records: dict[str, dict[str, Any]]) -> list[str]:
     """Plot the configured cell (``plot.task``, ``plot.setting``, trial ``plot.trial``); return the files written."""
     task, setting = bench.plot_cell()
-    if setting not in bench.tasks[task].settings:
-        return []
+    ran = [(r["task"], r["setting"]) for r in records.values() if r["index"] == bench.plot.trial]
+    if (task, setting) not in ran:  # the configured cell was filtered out (--tasks/--settings): the first one run
+        if not ran:
+            return []
+        task, setting = min(ran, key=lambda ts: (list(bench.tasks).index(ts[0]),
+                                                 bench.tasks[ts[0]].settings.index(ts[1])))
     series: dict[str, dict[str, np.ndarray]] = {}
     for method in bench.tasks[task].methods:
         rec = records.get(f"{task}/{setting}/{method}/{bench.plot.trial}")

@@ -85,7 +85,11 @@ def table_markdown(bench: BenchConfig, cells: list[dict[str, Any]]) -> str:
     out.append(f"Trials per cell: {', '.join(map(str, counts))}. Conv. and Success are over all trials; e_t, e_R and "
                "Iter. are means over converged trials (paper Sec. IV-D). `--` : not measured (no converged trial, or "
                "no task check in the scene). Best per setting in bold.")
-    notes = [f"- {t.label}: {t.notes}" for t in bench.tasks.values() if t.notes]
+    shown = {c["task"] for c in cells}
+    notes = [f"- {t.label}: {t.notes}" for name, t in bench.tasks.items() if t.notes and name in shown]
+    missing = [c for c in cells if c["trials"] == 0]
+    if missing:
+        notes.append(f"- {len(missing)} cells have no finished trial yet (an interrupted or running bench)")
     if notes:
         out += ["", "Notes:", *notes]
     out += ["", "## Spread, failures and time", "",

@@ -120,14 +120,15 @@ def _components(spec: TrialSpec, cfg: RunConfig, reuse: str) -> tuple[Components
     return parts, reference
 
 
-def _record_observers(spec: TrialSpec, cfg: RunConfig, out_dir: Path) -> tuple[list, str | None, str | None]:
+def _record_observers(spec: TrialSpec, cfg: RunConfig, parts: Components,
+                      out_dir: Path) -> tuple[list, str | None, str | None]:
     if not spec.record:
         return [], None, None
     rel = f"recordings/{spec.task}_{spec.setting}_{spec.method}_{spec.index:03d}.rrd"
     (out_dir / rel).parent.mkdir(parents=True, exist_ok=True)
     rec_cfg = cfg.model_copy(update={"record": cfg.record.model_copy(update={"rerun": str(out_dir / rel)})})
     try:
-        return make_observers(rec_cfg, run_name=spec.id), rel, None
+        return make_observers(rec_cfg, run_name=spec.id, T_e_c=parts.robot.T_e_c), rel, None
     except Exception as exc:  # recording is a debugging aid: a missing rerun must not cost the trial
         return [], None, f"{type(exc).__name__}: {exc}"
 
@@ -145,7 +146,7 @@ def run_spec(spec: TrialSpec, out_dir: str, reuse: str = "perception") -> dict[s
     try:
         cfg = RunConfig.model_validate(spec.run)
         parts, reference = _components(spec, cfg, reuse)
-        observers, rec_path, rec_error = _record_observers(spec, cfg, out)
+        observers, rec_path, rec_error = _record_observers(spec, cfg, parts, out)
         result = run_trial(cfg, parts, observers, reference=reference)
         T_e_c = parts.robot.T_e_c
         if reuse == "none":

@@ -30,6 +30,8 @@ def register(subparsers) -> None:
                    help="record the plotted trial of every method with rerun (recordings/ in --out)")
     p.add_argument("--publish", default=None, metavar="DIR",
                    help="also copy table.md, table.csv, README.md and the plots to DIR (e.g. docs/bench)")
+    p.add_argument("--report-only", action="store_true",
+                   help="with --resume: write the outputs from the trials finished so far, run nothing")
     p.add_argument("--dry-run", action="store_true", help="validate the config and print the plan; run nothing")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_bench)
@@ -44,6 +46,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return 2
     if args.workers < 1:
         print(f"error: --workers must be >= 1 (got {args.workers})", file=sys.stderr)
+        return 2
+    if args.report_only and not args.resume:
+        print("error: --report-only reads an existing bench: add --resume (and the same options)", file=sys.stderr)
         return 2
     filters = {"tasks": _names(args.tasks), "settings": _names(args.settings), "methods": _names(args.methods)}
     if args.dry_run:
@@ -62,7 +67,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     try:
         outcome = run_bench(args.config, args.out, trials=args.trials, workers=args.workers, resume=args.resume,
                             record_trial=True if args.record_trial else None, progress=not args.no_progress,
-                            command=command, publish=args.publish, **filters)
+                            command=command, publish=args.publish, report_only=args.report_only, **filters)
     except BenchError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
