@@ -122,15 +122,23 @@ class Sim3Adapter(MetricAdapter):
         s0 = fit_scale_only(P_tr[:, :3, 3], G_tr[:, :3, 3], eps=c.eps)
         P_va, G_va, fail_va = run(split.val, "held-out")
 
+        T_c_e = se3.inv(T_e_c)
+
         def residuals(P: np.ndarray, G: np.ndarray) -> dict[str, Any]:
-            raw_t, raw_R = pose_errors(P, G)
             scaled = P.copy()
             scaled[:, :3, 3] *= s0
-            sc_t, _ = pose_errors(scaled, G)
             adapted = np.array([self.apply(RelativePose(T, metric=False)).T_c_c0 for T in P]).reshape(-1, 4, 4)
-            ad_t, ad_R = pose_errors(adapted, G)
-            return {"translation_mm": {"raw": _stats(raw_t), "scale_only": _stats(sc_t), "sim3": _stats(ad_t)},
-                    "rotation_deg": {"raw": _stats(raw_R), "sim3": _stats(ad_R)}}
+            out: dict[str, Any] = {}
+            # camera frame (what the fit minimises) and end-effector frame (eq:cam_to_ee with the calibrated
+            # T_e_c: what the controller receives, comparable with the fine-tuning's held-out errors)
+            for key, conj in (("translation_mm", None), ("translation_mm_ee", (T_e_c, T_c_e))):
+                def f(X, conj=conj):
+                    return X if conj is None else conj[0] @ X @ conj[1]
+
+                out[key] = {name: _stats(pose_errors(f(X), f(G))[0])
+                            for name, X in (("raw", P), ("scale_only", scaled), ("sim3", adapted))}
+            out["rotation_deg"] = {"raw": _stats(pose_errors(P, G)[1]), "sim3": _stats(pose_errors(adapted, G)[1])}
+            return out
 
         self.report = {
             "s": self.s,

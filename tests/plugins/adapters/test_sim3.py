@@ -29,6 +29,8 @@ def test_fit_recovers_oracle_scale_and_mount_rotation(tmp_path):
     val = report["residuals"]["val"]
     assert val["translation_mm"]["sim3"]["n"] > 0
     assert val["translation_mm"]["sim3"]["mean"] < 0.5  # noise level: 0.1 mm per axis in model units
+    assert val["translation_mm_ee"]["sim3"]["mean"] < 0.5  # the same in the end-effector frame
+    assert val["translation_mm_ee"]["raw"]["mean"] > 10.0
     assert val["translation_mm"]["raw"]["mean"] > 10.0  # the distortion the fit removes
     assert val["translation_mm"]["scale_only"]["mean"] > val["translation_mm"]["sim3"]["mean"]
     assert val["rotation_deg"]["sim3"]["max"] < 0.1  # only the fitted R's own (noise) error remains
