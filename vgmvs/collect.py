@@ -599,6 +599,7 @@ class _Collector:
                 dt = t_start + tau_target - robot.time()
                 if dt > 0:
                     robot.advance(dt)
+
             replay_start = time.perf_counter()
             while k <= n_last or pending:
                 if max_frames is not None and len(writer) >= max_frames:

@@ -26,6 +26,7 @@ def register(subparsers) -> None:
 
 def cmd_collect(args: argparse.Namespace) -> int:
     from vgmvs.collect import collect, load_collect_config
+    from vgmvs.types import RobotError
 
     overrides = list(args.overrides)
     if args.rerun:
@@ -37,6 +38,9 @@ def cmd_collect(args: argparse.Namespace) -> int:
         summary = collect(cfg, args.out, source=args.config,
                           extra_meta={"command": ["vgmvs", "collect", args.config, "--out", args.out,
                                                   *[f"--set={o}" for o in args.overrides]]})
+    except RobotError as exc:  # before the sweep: the target itself cannot be taken
+        print(f"error: robot_error: {exc.reason}: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"\ninterrupted; what was written is kept. Resume with the same command: "
               f"vgmvs collect {args.config} --out {args.out}", file=sys.stderr)
