@@ -71,7 +71,8 @@ def test_pose_only_path_matches_full_forward(data_dir):
 
 @pytest.mark.parametrize(("preset_name", "manifest"), [("vggt_omega_1b", "vggt_omega_1b_512"), ("vggt_1b", "vggt_1b")])
 def test_official_presets_match_manifest(data_dir, preset_name, manifest):
-    """Built on the meta device, the 1B presets have exactly the upstream keys, shapes and buffer kinds."""
+    """Built on the meta device, the 1B presets have exactly the upstream keys (in order), shapes, buffer kinds
+    and parameter count."""
     entries = json.loads((data_dir / "manifests" / f"{manifest}.json").read_text())
     model = build_model(preset_name, enable_depth=True, device="meta")
     sd = model.state_dict()
@@ -80,6 +81,7 @@ def test_official_presets_match_manifest(data_dir, preset_name, manifest):
     assert sorted(set(expected) - set(got)) == []
     assert sorted(set(got) - set(expected)) == []
     assert {k: s for k, s in got.items() if expected[k] != s} == {}
+    assert list(got) == list(expected)  # even the state_dict() order is upstream's
     buffers = {k for k, _ in model.named_buffers() if k in sd}
     assert buffers == {e["key"] for e in entries if e["persistent_buffer"]}
     counts = json.loads((data_dir / "manifests" / "param_counts.json").read_text())[manifest]
