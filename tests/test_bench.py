@@ -5,6 +5,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -225,6 +226,18 @@ def _write_yaml(path: Path, doc) -> Path:
     return path
 
 
+def _processes_with(env_entry: bytes) -> list[int]:
+    found = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit() and int(d.name) != os.getpid():
+            try:
+                if env_entry in (d / "environ").read_bytes().split(b"\0"):
+                    found.append(int(d.name))
+            except OSError:
+                pass
+    return found
+
+
 def test_killed_bench_resumes_to_the_same_results(tmp_path):
     """Kill the bench (two workers) after 3 trials, tear the log's last line, resume: same results.json."""
     doc = _bench_dict(trials=2)
@@ -235,11 +248,17 @@ def test_killed_bench_resumes_to_the_same_results(tmp_path):
     run_bench(cfg, full)
 
     part = tmp_path / "part"
-    env = {**os.environ, ABORT_ENV: "3"}
+    env = {**os.environ, ABORT_ENV: "3", "VGMVS_BENCH_TEST_MARK": str(tmp_path)}
     with open(tmp_path / "killed.log", "w") as log:
         proc = subprocess.run([sys.executable, "-m", "vgmvs.cli", "bench", str(cfg), "--out", str(part),
                                "--workers", "2", "--no-progress"], env=env, stdout=log, stderr=log, timeout=120)
     assert proc.returncode == 137, (tmp_path / "killed.log").read_text()
+    if Path("/proc").is_dir():  # the orphaned workers notice and exit (they would wait for work forever)
+        mark = f"VGMVS_BENCH_TEST_MARK={tmp_path}".encode()
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and _processes_with(mark):
+            time.sleep(0.2)
+        assert not _processes_with(mark)
     lines = (part / LOG_NAME).read_text().splitlines()
     assert len(lines) == 3 and not (part / "results.json").exists()
     with open(part / LOG_NAME, "a") as f:

@@ -15,6 +15,7 @@ from __future__ import annotations
 import os
 import random
 import sys
+import threading
 import time
 import traceback
 from dataclasses import dataclass
@@ -43,10 +44,20 @@ _CACHE: _Cached | None = None
 
 
 def init_worker(threads: int | None = None) -> None:
-    """Pool initializer: share the cores between workers before torch / BLAS are imported."""
+    """Pool initializer: share the cores between workers before torch / BLAS are imported, and end this
+    worker when the bench process is gone (killed: its workers would otherwise wait for work forever)."""
     if threads:
         for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
             os.environ.setdefault(var, str(threads))
+    parent = os.getppid()
+
+    def watch_parent() -> None:
+        while True:
+            time.sleep(0.5)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch_parent, name="vgmvs-bench-parent-watch", daemon=True).start()
 
 
 def seed_everything(seed: int) -> None:
