@@ -94,7 +94,9 @@ class FinetuneAdapter(MetricAdapter):
         tc = self.config.train
         out = Path(out)
         if out.suffix != ".safetensors":
-            raise ValueError(f"{out}: the fine-tuning artifact is a .safetensors file")
+            from vgmvs.config import ConfigError
+
+            raise ConfigError(f"--out {out}: the fine-tuning artifact is a .safetensors file")
         import torch
 
         if tc.threads is not None:

@@ -73,6 +73,10 @@ def cmd_adapt(args: argparse.Namespace) -> int:
     estimator = est.entry.cls(est.config)
     try:
         adapter.fit(estimator, dataset, T_e_c)
+    except ValueError as exc:
+        if type(exc).__name__ == "DegenerateDataError":  # the data cannot determine the fit: bad input
+            raise ConfigError(f"{args.dataset}: {exc}") from None
+        raise
     finally:
         estimator.close()
     adapter.provenance = provenance

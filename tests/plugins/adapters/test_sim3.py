@@ -77,6 +77,18 @@ def test_refuses_degenerate_datasets(tmp_path):
         Sim3Adapter(Sim3Config(val_fraction=0)).fit(OracleEstimator(OracleConfig()), ds, ds.T_e_c, progress=False)
 
 
+def test_adapt_command_reports_degenerate_data_as_bad_input(tmp_path):
+    """`vgmvs adapt` on a dataset that cannot determine a fit: a ConfigError naming the dataset (exit code 2)."""
+    from adapters_helpers import T_W_E0
+
+    from vgmvs.config import ConfigError
+
+    data = write_dataset(tmp_path / "zero", n=20, poses=np.array([T_W_E0] * 20))
+    (tmp_path / "a.yaml").write_text(yaml.safe_dump({"estimator": {"type": "oracle"}, "adapter": {"type": "sim3"}}))
+    with pytest.raises(ConfigError, match="zero.*non-zero translations"):
+        adapt_cli(["adapt", str(tmp_path / "a.yaml"), "--dataset", str(data), "--out", str(tmp_path / "s.json")])
+
+
 def test_missing_or_unfitted_file_errors(tmp_path):
     with pytest.raises(FileNotFoundError, match="vgmvs adapt"):
         Sim3Adapter(Sim3Config(path=str(tmp_path / "nope.json")))
