@@ -40,7 +40,7 @@ def test_orb_ibvs_converges_in_ram_insertion_from_small_perturbation(registry):
 
 def test_artvs_weight_free_runs_a_trial_in_ram_insertion(registry):
     """Weight-free ART-VS runs a (short) trial end to end; whatever happens is a reason, not a crash."""
-    result = _run("ram_insertion_artvs.yaml", ["trial.perturbation=small", "trial.seed=0", "loop.timeout_s=1.0"],
+    result = _run("ram_insertion_artvs.yaml", ["trial.perturbation=small", "trial.seed=0", "loop.timeout_s=0.3"],
                   registry)
     assert result.reason in REASONS
     assert result.iterations >= 1
