@@ -157,6 +157,7 @@ def readme(bench: BenchConfig, cells: list[dict[str, Any]], *, command: str, wal
         ms = c["timing"]["ms_per_step_mean"]
         lines.append(f"| {c['task_label']} | {c['setting_label']} | {c['method_label']} | "
                      f"{_fmt(st, 2, False)} | {_fmt(ms, 1, False)} |")
+    lines += estimate_lines(bench, cells, workers)
     dists = ["vgmvs", "numpy", "scipy", "pydantic", "torch", "pybullet", "opencv-python-headless", "rerun-sdk"]
     lines += ["", "## Versions", "", f"- Python {platform.python_version()} on {platform.platform()}"]
     lines += [f"- {d} {_version(d)}" for d in dists]
@@ -170,6 +171,22 @@ def readme(bench: BenchConfig, cells: list[dict[str, Any]], *, command: str, wal
               "- `trials/<task>/<setting>/<method>/<index>/steps.csv`: per-step records"]
     lines += [f"- `{p}`: Fig.-3-style plots" for p in plots]
     return "\n".join(lines) + "\n"
+
+
+def estimate_lines(bench: BenchConfig, cells: list[dict[str, Any]], workers: int) -> list[str]:
+    """Wall time the measured cells would take at 10 trials per cell and at the config's own counts."""
+    timed = [c for c in cells if c["timing"].get("s_per_trial_mean") is not None]
+    if not timed:
+        return []
+    at10 = sum(c["timing"]["s_per_trial_mean"] * 10 for c in timed)
+    own = sum(c["timing"]["s_per_trial_mean"] * bench.settings[c["setting"]].trials for c in timed)
+    w = max(1, workers)
+    return ["", "## Estimated wall time", "",
+            f"From the mean time per trial of the {len(timed)} measured cells (sequential sum / {w} worker(s); "
+            "cells not run here are not included, and a cell measured on few trials is a rough guide):", "",
+            f"- `--trials 10`: {at10 / 3600:.2f} h of trials, about {at10 / w / 3600:.2f} h with {w} worker(s)",
+            f"- the config's own counts (paper: 100 / 20): {own / 3600:.2f} h of trials, about "
+            f"{own / w / 3600:.2f} h with {w} worker(s)"]
 
 
 def add_time_per_trial(cells: list[dict[str, Any]], plan: list[TrialSpec], records: dict[str, dict[str, Any]],
