@@ -10,7 +10,7 @@ robot:
   camera: {height: 240, width: 320, renderer: tiny}  # the sim default; ORB runs at this native size
 estimator:
   type: orb_ibvs
-  geometric: fundamental   # RANSAC model: fundamental | homography | none
+  geometric: homography    # RANSAC model: with ~10 matches an 8-point F fits outliers too; H (4 points) does not
   grid: [8, 8]             # spatial spread of the kept matches
   per_cell: 4
   tool_mask:              # the fingers and the held part move with the camera: zero feature error at any pose

@@ -64,7 +64,7 @@ def match_maps(ref: np.ndarray, cur: np.ndarray, patch: int, k: int, min_sim: fl
     gh, gw, C = ref.shape
     ia, ib, sim = mutual_nearest(ref.reshape(-1, C), cur.reshape(-1, C))
     uv = patch_centres(gh, gw, patch) + np.asarray(offset, dtype=np.float64)
-    keep = sim >= min_sim
+    keep = sim > min_sim
     if keep_fn is not None:
         keep &= keep_fn(uv[ia], uv[ib])
     ia, ib, sim = ia[keep], ib[keep], sim[keep]

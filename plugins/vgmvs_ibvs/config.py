@@ -91,6 +91,8 @@ class DenseSiftConfig(_Strict):
     patch: int = Field(14, ge=4)  # pixels of the resized image per patch (the ViT-S/14 grid)
     support: float = Field(2.0, gt=0)  # SIFT keypoint diameter in patches (descriptor support)
     root_sift: bool = True  # Hellinger (RootSIFT) mapping before L2 normalisation
+    min_contrast: float = Field(0.01, ge=0)  # mean gradient magnitude (grey 0-1 per pixel) below which a patch
+    # gets a zero descriptor: smooth shading normalises to near-identical descriptors that match anywhere
 
 
 class Dinov2Config(_Strict):
@@ -115,7 +117,7 @@ class ArtVsConfig(_Strict):
     tau: float = Field(0.2, gt=0, lt=1)  # switch to tiling once mean pixel error <= tau * its initial value
     n_pairs: int = Field(24, ge=4)  # pairs returned per frame (top by cosine similarity)
     pairs_per_tile: int = Field(12, ge=1)  # pairs kept per tile before pooling
-    min_similarity: float = Field(0.0, ge=-1, le=1)  # cosine similarity below which a mutual match is dropped
+    min_similarity: float = Field(0.0, ge=-1, le=1)  # mutual matches need a cosine similarity above this
     tool_mask: ToolMaskConfig = ToolMaskConfig()  # off by default
 
     @model_validator(mode="after")

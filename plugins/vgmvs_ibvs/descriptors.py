@@ -42,7 +42,8 @@ class DenseSift(DenseDescriptor):
     Gradient orientations are soft-binned, each orientation map is pooled over cells of ``support * patch / 4``
     pixels (triangular weights, two box filters), sampled at the 16 cell centres around each patch centre,
     then normalised as SIFT (L2, clip 0.2, L2), optionally RootSIFT. Upright (no orientation assignment),
-    like the ViT patch tokens it stands in for.
+    like the ViT patch tokens it stands in for. Patches whose mean gradient magnitude is below
+    ``min_contrast`` get a zero descriptor (cosine 0 with everything), so they never match.
     """
 
     N_BINS = 8
@@ -80,10 +81,12 @@ class DenseSift(DenseDescriptor):
             np.maximum(m, 0.0, out=m)  # running-sum box filters leave tiny negatives
             out[..., b] = m[ys[:, None, :, None], xs[None, :, None, :]]
         d = out.reshape(gh, gw, -1)
+        contrast = d.sum(axis=-1) / 16.0  # ~ mean gradient magnitude around the patch centre
         d = np.minimum(l2_normalise(d), 0.2)
         d = l2_normalise(d)
         if self.config.root_sift:
             d = l2_normalise(np.sqrt(d / np.maximum(d.sum(axis=-1, keepdims=True), 1e-8)))
+        d[contrast < self.config.min_contrast] = 0.0  # flat patches: normalising would turn noise into a match
         return d
 
     def describe(self, images: np.ndarray) -> np.ndarray:
