@@ -149,3 +149,23 @@ def test_registered_through_the_plugin_hook():
 
     plugin.vgmvs_register(Reg())
     assert added == {"vggt_omega": (VggtOmegaEstimator, VggtOmegaConfig), "vggt": (VggtEstimator, VggtConfig)}
+
+
+def test_yaml_section_resolves_through_the_core_registry():
+    """`estimator: {type: vggt_omega, ...}` validates through the core config and builds the estimator;
+    a misspelled option is a ConfigError that names it."""
+    from vgmvs.config import ComponentSection, ConfigError, resolve_component
+    from vgmvs.plugins import default_registry
+
+    registry = default_registry()
+    section = ComponentSection.model_validate(
+        {"type": "vggt_omega", "preset": "vggt_omega_tiny", "allow_random_weights": True}
+    )
+    resolved = resolve_component("estimator", section, registry, "test.yaml")
+    assert isinstance(resolved.config, VggtOmegaConfig)
+    est = resolved.entry.cls(resolved.config)
+    est.set_reference(_frame(0))
+    assert est.estimate(_frame(1)).T_c_c0.shape == (4, 4)
+    bad = ComponentSection.model_validate({"type": "vggt_omega", "long_sied": 256})
+    with pytest.raises(ConfigError, match="long_sied"):
+        resolve_component("estimator", bad, registry, "test.yaml")
