@@ -208,6 +208,7 @@ def test_collect_kinematic_end_to_end(tmp_path, registry):
     np.testing.assert_allclose(ds.T_e_c, se3.make(t=[0, 0.05, 0]))
     # labels: the robot's true pose at exposure (the kinematic robot reports it) within 0.05 mm
     assert max(r["pair_error_mm"] for r in ds.rows) < 0.05
+    assert max(r["path_error_mm"] for r in ds.rows) < 0.05 and ds.meta["path_error_max_mm"] < 0.05
     # ... and they follow the planned spiral (this robot tracks exactly), 20 mm wide and 60 mm long at the end
     spiral = ConicalSpiral(ds.T_w_e0, ds.T_e_c, ds.meta["spiral"]["look_at_w"], ds.meta["spiral"]["axis_w"],
                            cfg.spiral)
@@ -276,6 +277,22 @@ def test_collect_robot_refusal_is_data(tmp_path, registry):
     assert summary.status.startswith("robot_error: workspace")
     ds = SceneDataset(tmp_path / "ds")
     assert 1 < len(ds) < cfg.n_planned() and ds.meta["status"] == summary.status
+
+
+def test_collect_stops_when_the_robot_does_not_follow(tmp_path, registry):
+    """A robot too slow for the sweep strays from the planned path: 'tracking_error', frames so far kept."""
+    cfg = _cfg(robot__max_linear_speed=0.02)  # the sweep needs ~0.25 m/s
+    summary = collect(cfg, tmp_path / "ds", registry=registry)
+    import re
+
+    found = re.match(r"tracking_error: the TCP is ([0-9.]+) mm", summary.status)
+    assert found and 10.0 < float(found.group(1)) < 11.0  # stopped as soon as it crossed the 10 mm limit
+    ds = SceneDataset(tmp_path / "ds")
+    assert 1 < len(ds) < cfg.n_planned() and ds.meta["path_error_max_mm"] > 10.0
+    assert max(r["path_error_mm"] for r in ds.rows) <= 10.0
+    relaxed = collect(_cfg(robot__max_linear_speed=0.02, capture__max_path_error_mm=None,
+                           capture__max_path_error_deg=None), tmp_path / "ds", registry=registry)
+    assert relaxed.complete  # the limit does not change the content, so the same folder resumes
 
 
 def test_collect_config_errors_name_the_field(tmp_path):

@@ -76,6 +76,10 @@ class CaptureConfig(_Strict):
     control_hz: float = Field(240.0, gt=0)  # command/advance rate; robot states are recorded at this rate (Hz)
     thin: int = Field(1, ge=1)  # keep every thin-th camera frame (the camera then runs at camera_fps / thin)
     max_frames: int | None = Field(None, ge=1)  # stop once the dataset holds this many frames (reference incl.)
+    # Stop ("tracking_error") when the measured TCP strays this far from the planned spiral: the arm is not
+    # following it (joint limits, IK jumps between configurations). None: never stop for that.
+    max_path_error_mm: float | None = Field(10.0, gt=0)
+    max_path_error_deg: float | None = Field(5.0, gt=0)
     progress: bool = True  # show a tqdm progress bar
 
 
@@ -103,7 +107,8 @@ class CollectConfig(_Strict):
 
 
 # Fields that may change between an interrupted run and its resumption (they do not change the content).
-REPRODUCIBILITY_EXCLUDED = {"capture": {"max_frames", "progress"}, "record": True}
+REPRODUCIBILITY_EXCLUDED = {"capture": {"max_frames", "progress", "max_path_error_mm", "max_path_error_deg"},
+                            "record": True}
 
 
 def parse_collect_config(data: dict[str, Any], source: str = "<config>") -> CollectConfig:
@@ -508,6 +513,10 @@ def collect(cfg: CollectConfig, out: str | Path, *, registry: Any = None, source
             obs.close()
 
 
+class _TrackingError(RuntimeError):
+    """The robot does not follow the planned path (see CaptureConfig.max_path_error_mm)."""
+
+
 class _Collector:
     def __init__(self, cfg: CollectConfig, robot: Any, scene: Any, out: Path, n_done: int, n_planned: int,
                  observers: Sequence[CollectObserver], wall_start: float, extra_meta: dict[str, Any]) -> None:
@@ -516,6 +525,7 @@ class _Collector:
         self.observers = list(observers)
         self.wall_start = wall_start
         self.extra_meta = extra_meta
+        self.path_error_max = (0.0, 0.0)  # (mm, deg): largest distance of a robot state from the planned path
 
     def _look_at(self, T_w_e0: np.ndarray) -> tuple[np.ndarray, str]:
         try:
@@ -581,7 +591,7 @@ class _Collector:
         max_frames = cfg.capture.max_frames
         try:
             if n_done == 0:
-                self._write(writer, 0, reference, states.pose_at(reference.timestamp))
+                self._write(writer, 0, reference, states.pose_at(reference.timestamp), spiral.T_w_e(0.0))
                 n_new += 1
                 bar.update(1)
             pending: list[tuple[int, Any]] = []
@@ -628,12 +638,14 @@ class _Collector:
                     states.append(t_now, T_w_e)
                     for obs in self.observers:
                         obs.on_state(t_now, T_w_e)
+                    self._check_tracking(spiral, t_now - t_start, T_w_e)
                 while pending and pending[0][1].timestamp <= states.last_time:
                     index, frame = pending.pop(0)
                     if max_frames is not None and len(writer) >= max_frames:
                         pending.clear()
                         break
-                    self._write(writer, index, frame, states.pose_at(frame.timestamp))
+                    self._write(writer, index, frame, states.pose_at(frame.timestamp),
+                                spiral.T_w_e(frame.timestamp - t_start))
                     n_new += 1
                     bar.update(1)
                 if j > (cfg.spiral.duration_s + 10.0) / dt_c:
@@ -645,6 +657,8 @@ class _Collector:
         except KeyboardInterrupt:
             status = "interrupted"
             raise
+        except _TrackingError as exc:
+            status = f"tracking_error: {exc}"
         except Exception as exc:
             from vgmvs.types import RobotError
 
@@ -655,7 +669,8 @@ class _Collector:
         finally:
             bar.close()
             n_frames = len(writer)
-            writer.update_meta(status=status, n_frames=n_frames)
+            writer.update_meta(status=status, n_frames=n_frames, path_error_max_mm=self.path_error_max[0],
+                               path_error_max_deg=self.path_error_max[1])
             writer.close()
             times, poses = states.arrays()
             np.savez(self.out / "robot_states.npz", t=times, T_w_e=poses)
@@ -668,10 +683,24 @@ class _Collector:
             obs.on_end(summary)
         return summary
 
-    def _write(self, writer: Any, index: int, frame: Any, T_w_e: np.ndarray) -> None:
+    def _check_tracking(self, spiral: ConicalSpiral, tau: float, T_w_e: np.ndarray) -> None:
+        d = se3.inv(spiral.T_w_e(tau)) @ T_w_e
+        e_t, e_R = se3.translation_norm(d) * 1000.0, math.degrees(se3.angle(d))
+        self.path_error_max = (max(self.path_error_max[0], e_t), max(self.path_error_max[1], e_R))
+        c = self.cfg.capture
+        if (c.max_path_error_mm is not None and e_t > c.max_path_error_mm) or (
+                c.max_path_error_deg is not None and e_R > c.max_path_error_deg):
+            raise _TrackingError(f"the TCP is {e_t:.1f} mm / {e_R:.2f} deg off the planned spiral at t = {tau:.3f} s "
+                                 f"(limits capture.max_path_error_mm = {c.max_path_error_mm}, max_path_error_deg = "
+                                 f"{c.max_path_error_deg}): the arm does not follow the path there (joint limits, "
+                                 "IK jumping to another configuration); shrink the spiral or move the scene")
+
+    def _write(self, writer: Any, index: int, frame: Any, T_w_e: np.ndarray, T_w_e_planned: np.ndarray) -> None:
         if index != len(writer):
             raise RuntimeError(f"internal: frame {index} would be written at position {len(writer)}")
-        extra: dict[str, Any] = {}
+        d = se3.inv(T_w_e_planned) @ T_w_e  # how far the measured label is from the planned path
+        extra: dict[str, Any] = {"path_error_mm": se3.translation_norm(d) * 1000.0,
+                                 "path_error_deg": math.degrees(se3.angle(d))}
         if frame.T_w_c is not None:  # simulation ground truth of the camera at exposure
             extra["T_w_c"] = np.asarray(frame.T_w_c, dtype=np.float64).reshape(16)
         if frame.T_w_e is not None:  # the robot's own pose at exposure: measures the pairing error

@@ -59,9 +59,9 @@ def cmd_collect(args: argparse.Namespace) -> int:
         limit = cfg.capture.max_frames
         if not summary.complete and limit is not None and summary.n_frames >= limit:
             print(f"stopped at capture.max_frames={limit}; rerun with a larger value (or without it) to continue")
-        elif not summary.complete and not summary.status.startswith("robot_error"):
+        elif not summary.complete and not summary.status.startswith(("robot_error", "tracking_error")):
             print(f"resume with: vgmvs collect {args.config} --out {args.out}")
-    if summary.status.startswith("robot_error"):
+    if summary.status.startswith(("robot_error", "tracking_error")):
         print(f"error: {summary.status}", file=sys.stderr)
         return 1
     return 0
