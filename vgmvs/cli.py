@@ -147,7 +147,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except FileNotFoundError as exc:
+        from vgmvs.artifacts import hint_for
+
         print(f"error: {exc}", file=sys.stderr)
+        hint = hint_for(str(exc))
+        if hint:
+            print(f"make it with:\n  {hint}", file=sys.stderr)
         return 2
 
 

@@ -46,3 +46,13 @@ def test_import_vgmvs_is_light():
             "print(sorted(m for m in ('torch', 'pybullet', 'cv2', 'rerun') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_missing_artifact_names_the_command_that_makes_it(tmp_path, capsys):
+    """A run whose adapter file is missing says which `vgmvs` command makes it."""
+    from vgmvs.artifacts import hint_for
+
+    hint = hint_for("artifacts/cable_picking/sim3.json: not found", start=ROOT)
+    assert "vgmvs collect configs/collect/cable_picking.yaml" in hint
+    assert "--out artifacts/cable_picking/sim3.json" in hint
+    assert hint_for("some/other/file: not found", start=ROOT) is None

@@ -1,0 +1,17 @@
+# Files that configs need and the commands that make them. `vgmvs run` quotes the command when a file is
+# missing. {scene} stands for a scene name (ram_insertion, cable_picking, cable_insertion).
+- path: models/vggt_omega_small_sim/model.safetensors
+  made_by: >-
+    vgmvs pretrain run configs/pretrain/vggt_omega_small_sim.yaml --out runs/pretrain
+    && cp runs/pretrain/model.safetensors models/vggt_omega_small_sim/
+- path: data/{scene}
+  made_by: vgmvs collect configs/collect/{scene}.yaml --out data/{scene}
+- path: artifacts/{scene}/sim3.json
+  made_by: >-
+    vgmvs collect configs/collect/{scene}.yaml --out data/{scene}
+    && vgmvs adapt configs/adapt/sim3_vggt_omega_small.yaml --dataset data/{scene} --out artifacts/{scene}/sim3.json
+- path: artifacts/{scene}/finetune.safetensors
+  made_by: >-
+    vgmvs collect configs/collect/{scene}.yaml --out data/{scene}
+    && vgmvs adapt configs/adapt/finetune_vggt_omega_small.yaml --dataset data/{scene}
+    --out artifacts/{scene}/finetune.safetensors

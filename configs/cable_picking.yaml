@@ -1,0 +1,34 @@
+# VGM-VS (camera head + hand–eye fine-tuned on the scene) in the PyBullet USB-C cable picking (Panda) scene, from a large perturbation (paper Sec. IV-C).
+#   vgmvs run configs/cable_picking.yaml --out runs/cable_picking_finetune
+# The artifacts it needs are committed; docs/end_to_end.md shows the commands that make them again.
+scene:
+  type: pybullet_scene
+  name: cable_picking
+robot:
+  type: pybullet_panda
+  gripper_opening: 0.04
+  camera: {height: 240, width: 320, renderer: tiny}
+  # the true camera mount differs from the calibrated one (hand–eye error); the dataset was collected with it
+  mount_error_mm: [2.0, -1.0, 1.5]
+  mount_error_deg: [0.5, -0.3, 0.4]
+estimator:
+  type: vggt_omega
+  checkpoint: models/vggt_omega_small_sim/model.safetensors  # vgmvs pretrain run configs/pretrain/vggt_omega_small_sim.yaml --out runs/pretrain
+  long_side: 160  # 240x320 camera -> 128x160 model input, as pre-trained
+  threads: 1
+adapter:
+  type: finetune
+  path: artifacts/cable_picking/finetune.safetensors  # vgmvs adapt configs/adapt/finetune_vggt_omega_small.yaml --dataset data/cable_picking --out artifacts/cable_picking/finetune.safetensors
+controller:
+  type: pbvs
+loop:
+  rate_hz: 30
+  tau_t_mm: 0.3  # paper Sec. IV-B
+  tau_R_deg: 0.3
+  timeout_s: 60
+  settle_s: 0.2
+trial:
+  perturbation: large
+  seed: 0
+record:
+  plot: true
