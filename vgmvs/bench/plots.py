@@ -76,7 +76,8 @@ def plot_fig3(series: dict[str, dict[str, np.ndarray]], path: Path, title: str) 
             y = s[key]
             if log:
                 y = np.where(np.isfinite(y), np.maximum(y, 1e-4), np.nan)
-            ax.plot(s["progress"], y, label=f"{name} ({len(y)} steps)", lw=1.3)
+            short = len(y) < 5  # a trial that ended after a step or two is a point, not a line: mark it
+            ax.plot(s["progress"], y, label=f"{name} ({len(y)} steps)", lw=1.3, marker="o" if short else None)
         if log:
             ax.set_yscale("log")
         ax.set_xlabel("inference steps (%)")
