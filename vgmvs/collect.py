@@ -692,8 +692,9 @@ class _Collector:
                 c.max_path_error_deg is not None and e_R > c.max_path_error_deg):
             raise _TrackingError(f"the TCP is {e_t:.1f} mm / {e_R:.2f} deg off the planned spiral at t = {tau:.3f} s "
                                  f"(limits capture.max_path_error_mm = {c.max_path_error_mm}, max_path_error_deg = "
-                                 f"{c.max_path_error_deg}): the arm does not follow the path there (joint limits, "
-                                 "IK jumping to another configuration); shrink the spiral or move the scene")
+                                 f"{c.max_path_error_deg}): the arm does not follow the path there (a contact "
+                                 "holding it back, joint limits, IK jumping to another configuration); shrink the "
+                                 "spiral or move the scene")
 
     def _write(self, writer: Any, index: int, frame: Any, T_w_e: np.ndarray, T_w_e_planned: np.ndarray) -> None:
         if index != len(writer):
