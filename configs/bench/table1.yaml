@@ -22,27 +22,49 @@ settings:
   occlusion_50: {label: 50% occ., eval_type: Scene dist., perturbation: small, disturbance: occlusion_50, trials: 20}
   dynamic: {label: Dynamic, eval_type: Scene dist., perturbation: small, disturbance: dynamic, trials: 20}
 
-methods:
+methods:  # the same settings as the per-scene run configs (configs/<task>_<method>.yaml)
   orb_ibvs:
     label: ORB-IBVS
     weights: "none (OpenCV ORB keypoints and descriptors)"
-    estimator: {type: orb_ibvs}
-    controller: {type: ibvs}
+    estimator:
+      type: orb_ibvs
+      geometric: homography  # RANSAC model: with ~10 matches an 8-point F fits outliers too; H (4 points) does not
+      grid: [8, 8]           # spatial spread of the kept matches
+      per_cell: 4
+      tool_mask: {auto: true}  # mask the fingers and the held part (they move with the camera)
+    controller:
+      type: ibvs
+      gain: 30.0             # 1/s; lambda * dt = 1 at 30 Hz
+      interaction: current   # L from the current points and depth (the baselines' choice)
+      max_linear_speed: 0.1  # m/s
+      max_angular_speed: 0.5  # rad/s
   artvs:
     label: ART-VS (dense SIFT)
     weights: "ART-VS with the weight-free dense-SIFT descriptor (not DINOv2: no DINOv2 weights in this project)"
-    estimator: {type: artvs, descriptor: {type: dense_sift}}
-    controller: {type: ibvs}
+    estimator:
+      type: artvs
+      descriptor: {type: dense_sift}
+      native_hw: [224, 224]  # coarse phase / one tile
+      grid: 2                # G x G tiles once the mean pixel error <= tau * initial
+      tau: 0.2
+      n_pairs: 24
+      pairs_per_tile: 12
+      tool_mask: {auto: true}
+    controller: {type: ibvs, gain: 30.0, interaction: current}
   vgmvs_sim3:
     label: VGM-VS w/o FT
     weights: "VGGT-Ω small preset pre-trained in simulation (models/vggt_omega_small_sim) + Sim(3) fitted per scene"
-    estimator: {type: vggt_omega, checkpoint: models/vggt_omega_small_sim/model.safetensors}
+    estimator: &vggt
+      type: vggt_omega
+      checkpoint: models/vggt_omega_small_sim/model.safetensors  # vgmvs pretrain (see its MODEL_CARD.md)
+      long_side: 160  # 240x320 camera -> 128x160 model input, as pre-trained
+      threads: 1
     adapter: {type: sim3, path: "artifacts/{task}/sim3.json"}
     controller: {type: pbvs}
   vgmvs_ft:
     label: VGM-VS
     weights: "VGGT-Ω small preset pre-trained in simulation + camera head and hand–eye fine-tuned per scene"
-    estimator: {type: vggt_omega, checkpoint: models/vggt_omega_small_sim/model.safetensors}
+    estimator: *vggt
     adapter: {type: finetune, path: "artifacts/{task}/finetune.safetensors"}
     controller: {type: pbvs}
   oracle:
@@ -55,13 +77,25 @@ tasks:
   ram_insertion:
     label: RAM insertion
     scene: {type: pybullet_scene, name: ram_insertion}
-    robot: {type: pybullet_thor, gripper_opening: 0.004, camera: {height: 240, width: 320, renderer: tiny}}
+    robot:
+      type: pybullet_thor
+      gripper_opening: 0.004  # fingers on the DIMM module
+      camera: {height: 240, width: 320, renderer: tiny}
+      # the true camera mount differs from the calibrated one (hand–eye error), as in the per-scene configs:
+      # the scene datasets were collected with it, and every method servoes with the same robot
+      mount_error_mm: [2.0, -1.0, 1.5]
+      mount_error_deg: [0.5, -0.3, 0.4]
     settings: [small, large, occlusion_25, occlusion_50, dynamic]
     methods: [orb_ibvs, artvs, vgmvs_sim3, vgmvs_ft, oracle]
   cable_picking:
     label: Cable picking
     scene: {type: pybullet_scene, name: cable_picking}
-    robot: {type: pybullet_panda, camera: {height: 240, width: 320, renderer: tiny}}
+    robot:
+      type: pybullet_panda
+      gripper_opening: 0.04  # open: the fingers straddle the plug during the task motion
+      camera: {height: 240, width: 320, renderer: tiny}
+      mount_error_mm: [2.0, -1.0, 1.5]
+      mount_error_deg: [0.5, -0.3, 0.4]
     settings: [large, dynamic]
     methods: [orb_ibvs, artvs, vgmvs_sim3, vgmvs_ft, oracle]
     notes: "weakly textured: the paper reports the feature baselines as inapplicable (too few correspondences);
@@ -69,7 +103,12 @@ tasks:
   cable_insertion:
     label: Cable insertion
     scene: {type: pybullet_scene, name: cable_insertion}
-    robot: {type: pybullet_panda, gripper_opening: 0.012, camera: {height: 240, width: 320, renderer: tiny}}
+    robot:
+      type: pybullet_panda
+      gripper_opening: 0.012  # fingers on the plug overmold
+      camera: {height: 240, width: 320, renderer: tiny}
+      mount_error_mm: [2.0, -1.0, 1.5]
+      mount_error_deg: [0.5, -0.3, 0.4]
     settings: [large, dynamic]
     methods: [orb_ibvs, artvs, vgmvs_sim3, vgmvs_ft, oracle]
     notes: "weakly textured: the paper reports the feature baselines as inapplicable (too few correspondences);
