@@ -13,7 +13,9 @@ import sys
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "collect", help="collect image–pose pairs along a conical spiral around the target (resumable)",
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+        description="Record a scene dataset (images + TCP poses) along a conical spiral around the target "
+                    "(paper Sec. III-E). Rerunning the same command into the same folder resumes an interrupted "
+                    "collection. See docs/collection.md.")
     p.add_argument("config", help="collect config (YAML), e.g. configs/collect/kinematic.yaml")
     p.add_argument("--out", required=True, help="dataset folder (created, or resumed when it exists)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
