@@ -171,6 +171,7 @@ def test_bench_outputs_on_the_kinematic_robot(tmp_path):
     for cell in doc["cells"]:
         mine = [t for t in doc["trials"] if (t["setting"], t["method"]) == (cell["setting"], cell["method"])]
         assert strip_timing(cell_metrics(mine)) == strip_timing({k: cell[k] for k in cell_metrics(mine)})
+    assert len({t["reference_sha1"] for t in doc["trials"]}) == 1  # one reference image per scene
     slow = next(c for c in doc["cells"] if c["method"] == "slow")
     assert slow["conv_rate"] == 0.0 and slow["e_t_mm"] is None
     table = (tmp_path / "table.md").read_text()

@@ -12,6 +12,7 @@ not depend on which trials the worker ran before (a resumed bench gives the same
 
 from __future__ import annotations
 
+import hashlib
 import os
 import random
 import sys
@@ -160,6 +161,7 @@ def run_spec(spec: TrialSpec, out_dir: str, reuse: str = "perception") -> dict[s
         observers, rec_path, rec_error = _record_observers(spec, cfg, parts, out)
         result = run_trial(cfg, parts, observers, reference=reference)
         T_e_c = parts.robot.T_e_c
+        ref_sha1 = hashlib.sha1(np.ascontiguousarray(reference[0].rgb).tobytes()).hexdigest()
         if reuse == "none":
             close_cache()
     except Exception as exc:  # a crash in a component is recorded; a resumed bench runs the trial again
@@ -194,6 +196,7 @@ def run_spec(spec: TrialSpec, out_dir: str, reuse: str = "perception") -> dict[s
         "T_w_e_final": result.T_w_e_final,
         "T_e_c": T_e_c,
         "steps": spec.steps_relpath,
+        "reference_sha1": ref_sha1,  # of the reference image: the same for every trial of a scene
         "recording": rec_path,
         "info": info,
         "timing": {
