@@ -9,8 +9,11 @@ scene:
   name: cable_insertion
 robot:
   type: pybullet_panda
-  gripper_opening: 0.012  # fingers on the plug overmold (as in configs/cable_insertion_oracle.yaml)
+  gripper_opening: 0.012  # fingers on the plug overmold (as in configs/cable_insertion.yaml)
   camera: {height: 240, width: 320, renderer: tiny, fps: 90}
+  # the same true mount as the run configs: the simulated hand–eye error the fine-tuning should learn
+  mount_error_mm: [2.0, -1.0, 1.5]
+  mount_error_deg: [0.5, -0.3, 0.4]
 spiral:
   # KNOWN PROBLEM (the scene layout, not the sweep): with the laptop where scenes/cable_insertion.yaml puts it,
   # the horizontal sweep backs off toward the robot base at table height. At t = 24.6 s the Panda's link 6

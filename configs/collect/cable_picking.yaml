@@ -8,7 +8,11 @@ scene:
   name: cable_picking
 robot:
   type: pybullet_panda
+  gripper_opening: 0.04  # open: the fingers straddle the plug (as in configs/cable_picking.yaml)
   camera: {height: 240, width: 320, renderer: tiny, fps: 90}
+  # the same true mount as the run configs: the simulated hand–eye error the fine-tuning should learn
+  mount_error_mm: [2.0, -1.0, 1.5]
+  mount_error_deg: [0.5, -0.3, 0.4]
 spiral:
   r_max_mm: 100
   length_mm: 300

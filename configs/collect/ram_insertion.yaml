@@ -8,7 +8,11 @@ scene:
   name: ram_insertion
 robot:
   type: pybullet_thor
+  gripper_opening: 0.004  # fingers on the DIMM module (as in configs/ram_insertion.yaml)
   camera: {height: 240, width: 320, renderer: tiny, fps: 90}
+  # the same true mount as the run configs: the simulated hand–eye error the fine-tuning should learn
+  mount_error_mm: [2.0, -1.0, 1.5]
+  mount_error_deg: [0.5, -0.3, 0.4]
 spiral:
   r_max_mm: 100
   length_mm: 300

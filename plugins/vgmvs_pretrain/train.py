@@ -187,8 +187,10 @@ def train(cfg: PretrainConfig, data_dir: Path, out_dir: Path, progress: bool = T
         os.replace(tmp, ckpt)
 
     log_path = out_dir / "train_log.csv"
-    if not log_path.exists():
-        log_path.write_text("step,elapsed_s,lr,loss,loss_t,loss_q,loss_fov,val_rot_med,val_tdir_med\n")
+    header = "step,elapsed_s,lr,loss,loss_t,loss_q,loss_fov,val_rot_med,val_tdir_med\n"
+    rows = log_path.read_text().splitlines()[1:] if log_path.exists() else []
+    # on resume, drop the rows logged after the checkpoint: those steps are done again
+    log_path.write_text(header + "".join(r + "\n" for r in rows if int(r.split(",")[0]) <= step))
     budget = tc.time_budget_min * 60.0
     bar = tqdm(total=tc.max_steps, initial=step, desc="pretrain", unit="step", disable=not progress)
     last_val: dict = {}
