@@ -513,6 +513,22 @@ def collect(cfg: CollectConfig, out: str | Path, *, registry: Any = None, source
             obs.close()
 
 
+def _git_commit() -> str | None:
+    """The commit of the vgmvs checkout (with "+dirty" for local changes), or None outside a git checkout."""
+    import subprocess
+
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5)
+        if head.returncode != 0:
+            return None
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                               capture_output=True, text=True, timeout=5)
+        return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
 class _TrackingError(RuntimeError):
     """The robot does not follow the planned path (see CaptureConfig.max_path_error_mm)."""
 
@@ -576,6 +592,7 @@ class _Collector:
         from vgmvs import __version__
 
         meta["vgmvs_version"] = __version__
+        meta["vgmvs_git_commit"] = _git_commit()
 
         writer = DatasetWriter(self.out, {**meta, "status": "collecting"})
         n_done = len(writer)
