@@ -392,3 +392,18 @@ def test_collect_in_pybullet_scene(tmp_path, registry):
                            cfg.spiral)
     rel = (ds.T_w_e[-1] @ ds.T_e_c)[:3, 3] - spiral.apex
     assert float(rel @ spiral.axis) == pytest.approx(0.03, abs=0.01)
+
+
+def test_collect_records_the_true_mount(tmp_path, registry):
+    """With a simulated hand–eye error, meta.T_e_c stays nominal, meta.T_e_c_true and each row's T_w_c are true."""
+    cfg = _cfg(robot__mount_error_mm=[2.0, -1.0, 1.5], robot__mount_error_deg=[0.5, -0.3, 0.4],
+               capture__thin=9)
+    collect(cfg, tmp_path / "ds", registry=registry)
+    ds = SceneDataset(tmp_path / "ds")
+    nominal = se3.make(t=[0, 0.05, 0])
+    error = se3.make(se3.rotvec_to_matrix(np.radians([0.5, -0.3, 0.4])), np.array([2.0, -1.0, 1.5]) / 1000.0)
+    np.testing.assert_allclose(ds.T_e_c, nominal, atol=1e-15)
+    np.testing.assert_allclose(np.asarray(ds.meta["T_e_c_true"]), nominal @ error, atol=1e-12)
+    for i in range(len(ds)):
+        np.testing.assert_allclose(np.reshape(ds.rows[i]["T_w_c"], (4, 4)), ds.T_w_e[i] @ nominal @ error,
+                                   atol=1e-6)
