@@ -27,7 +27,8 @@ def _parse_size(text: str) -> tuple[int, int]:
     return h, w
 
 
-def bench_estimator(name: str, estimator, hw: tuple[int, int], repeats: int) -> dict:
+def bench_estimator(name: str, estimator, hw: tuple[int, int], repeats: int, tiled: bool = False) -> dict:
+    """Time ``repeats`` steps on one image pair of size hw; ``tiled`` puts an ART-VS estimator in its tiled phase."""
     from vgmvs_ibvs.config import IbvsConfig
     from vgmvs_ibvs.controller import IbvsController
     from vgmvs_ibvs.synthetic import PlaneCamera, looking_down
@@ -36,6 +37,8 @@ def bench_estimator(name: str, estimator, hw: tuple[int, int], repeats: int) -> 
     camera = PlaneCamera(hw, fx=0.9 * w)
     T_w_c0 = looking_down(0.2)
     estimator.set_reference(camera.render(T_w_c0))
+    if tiled:
+        estimator.switch.tiled = True  # time the tiled phase directly
     frame = camera.render(T_w_c0 @ se3.make(se3.rotvec_to_matrix(np.radians([2, -1, 4])), [0.01, 0.005, -0.015]))
     ctrl = IbvsController(IbvsConfig(), T_e_c=np.eye(4), dt=1 / 30)
     ctrl.increment(estimator.estimate(frame))  # warm-up
@@ -91,19 +94,13 @@ def run_bench(sizes: list[tuple[int, int]], repeats: int, which: list[str], thre
             if f"artvs_{phase}" not in which:
                 continue
             est = ArtVsEstimator(ArtVsConfig(descriptor={"type": "dense_sift"}))
-            if phase == "tiled":
-                est.switch.tiled = True  # time the tiled phase directly (set_reference resets it, so patch)
-                est.switch.reset = lambda: None
-            rows.append(bench_estimator(f"artvs_{phase}", est, hw, repeats))
+            rows.append(bench_estimator(f"artvs_{phase}", est, hw, repeats, tiled=phase == "tiled"))
         for phase in ("coarse", "tiled"):
             if f"artvs_dinov2_{phase}" not in which:
                 continue
             est = ArtVsEstimator(ArtVsConfig(descriptor={"type": "dinov2", "checkpoint": "<random>"}),
                                  descriptor=random_dinov2_backend(device=device))
-            if phase == "tiled":
-                est.switch.tiled = True
-                est.switch.reset = lambda: None
-            rows.append(bench_estimator(f"artvs_dinov2_{phase}", est, hw, repeats))
+            rows.append(bench_estimator(f"artvs_dinov2_{phase}", est, hw, repeats, tiled=phase == "tiled"))
     return rows
 
 

@@ -29,7 +29,7 @@ def _run(name: str, overrides: list[str], registry):
 def test_orb_ibvs_converges_in_ram_insertion_from_small_perturbation(registry):
     """Small perturbation, seed 0 (about 3 cm / 14 deg): converged, terminal error < 0.6 mm and < 0.6 deg.
 
-    Measured 0.27 mm / 0.32 deg in 27 iterations (gain 30/s at 30 Hz, automatic tool mask)."""
+    Measured 0.18 mm / 0.32 deg in 26 iterations (gain 30/s at 30 Hz, homography RANSAC, automatic tool mask)."""
     result = _run("ram_insertion_orb_ibvs.yaml", ["trial.perturbation=small", "trial.seed=0", "loop.timeout_s=10"],
                   registry)
     assert result.converged, (result.reason, result.iterations)
