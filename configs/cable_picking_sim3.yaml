@@ -31,4 +31,5 @@ trial:
   perturbation: large
   seed: 0
 record:
-  plot: true
+  plot: true  # plot.png: increments and errors over the steps
+  rerun: recording.rrd  # relative paths land in --out; open with `rerun runs/.../recording.rrd`

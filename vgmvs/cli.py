@@ -29,19 +29,23 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     overrides = list(args.overrides)
     if args.rerun:
-        overrides.append(f"record.rerun={args.rerun}")
+        overrides.append(f"record.rerun={Path(args.rerun).resolve()}")
     if getattr(args, "rerun_live", None):  # quoted: YAML would read 1:20 as a base-60 number
         overrides.append("record.rerun_live=true" if args.rerun_live is True
                          else f"record.rerun_live='{args.rerun_live}'")
     cfg = load_run_config(args.config, overrides)
+    out = Path(args.out)
+    if cfg.record.rerun and not Path(cfg.record.rerun).is_absolute():
+        # a recording named in the config goes with the run's other outputs
+        out.mkdir(parents=True, exist_ok=True)
+        cfg.record.rerun = str(out / cfg.record.rerun)
     parts = build_components(cfg, source=args.config)
     try:
         result = run_trial(cfg, parts, make_observers(cfg, run_name=Path(args.config).stem, T_e_c=parts.robot.T_e_c))
     finally:
         parts.close()
-    out = Path(args.out)
     write_result(result, cfg.model_dump(mode="json"), out, plot=cfg.record.plot)
-    _print_result(result, out)
+    _print_result(result, out, cfg.record.rerun)
     return 0
 
 
@@ -49,13 +53,14 @@ def _fmt(value: float | None, unit: str) -> str:
     return "n/a" if value is None else f"{value:.3f} {unit}"
 
 
-def _print_result(result, out: Path) -> None:
+def _print_result(result, out: Path, recording: str | None = None) -> None:
     verdict = {True: "success", False: "failed", None: "no task check"}[result.success]
     print(f"{'converged' if result.converged else 'NOT converged'} ({result.reason}) after "
           f"{result.iterations} iterations, {result.sim_time_s:.2f} s simulated, {result.wall_time_s:.1f} s wall")
     print(f"terminal error: e_t = {_fmt(result.e_t_mm, 'mm')}, e_R = {_fmt(result.e_R_deg, 'deg')}")
     print(f"task: {verdict}")
-    print(f"wrote {out / 'result.json'}, {out / 'steps.csv'}")
+    written = [out / "result.json", out / "steps.csv", out / "plot.png", recording]
+    print("wrote " + ", ".join(str(p) for p in written if p is not None and Path(p).exists()))
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
