@@ -113,6 +113,7 @@ def evaluate(torch, model, data: PairData, batch: int = 32, limit: int | None = 
     """Median / p90 rotation and translation-direction errors over the anchor pairs of ``data``."""
     pairs = list(data.all_anchor_pairs())[:limit]
     rot, direc, near_t = [], [], []
+    true_rot, true_t = [], []  # for the trivial baselines: "no rotation" and "one constant direction"
     model.eval()
     with torch.inference_mode():
         for i in range(0, len(pairs), batch):
@@ -122,14 +123,22 @@ def evaluate(torch, model, data: PairData, batch: int = 32, limit: int | None = 
             x = torch.from_numpy(imgs).permute(0, 1, 4, 2, 3).float() / 255.0
             enc = model.predict_pose_enc(model.aggregate(x, pose_only=True)).numpy()
             for e, lab in zip(enc, labels):
+                true_rot.append(math.degrees(2 * math.acos(min(1.0, abs(float(lab[1, 6]))))))
+                true_t.append(lab[1, :3])
                 r, d = pair_errors(e[1], lab[1])
                 rot.append(r)
                 if not math.isnan(d):
                     direc.append(d)
                 near_t.append(float(np.linalg.norm(e[1, :3] - lab[1, :3])))
     model.train()
+    t = np.array(true_t)
+    mean_dir = t.mean(0) / max(1e-12, np.linalg.norm(t.mean(0)))
+    norms = np.linalg.norm(t, axis=1)
+    const_dir = np.degrees(np.arccos(np.clip(t[norms > 1e-9] @ mean_dir / norms[norms > 1e-9], -1, 1)))
     return {
         "pairs": len(pairs),
+        "baseline_identity_rot_err_deg_median": float(np.median(true_rot)),
+        "baseline_constant_tdir_err_deg_median": float(np.median(const_dir)),
         "rot_err_deg_median": float(np.median(rot)), "rot_err_deg_p90": float(np.percentile(rot, 90)),
         "tdir_err_deg_median": float(np.median(direc)), "tdir_err_deg_p90": float(np.percentile(direc, 90)),
         "t_norm_err_median": float(np.median(near_t)),

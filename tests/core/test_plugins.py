@@ -50,9 +50,13 @@ def test_a_broken_plugin_is_reported_and_the_rest_load():
 @pytest.fixture(scope="module")
 def installed_example(tmp_path_factory):
     """Build and install the example plugin from tests/ into a private folder (real entry-point metadata)."""
-    target = tmp_path_factory.mktemp("site")
+    import shutil
+
+    source = tmp_path_factory.mktemp("src") / "plugin"
+    shutil.copytree(EXAMPLE, source, ignore=shutil.ignore_patterns("build", "*.egg-info", "__pycache__"))
+    target = tmp_path_factory.mktemp("site")  # a copy, so the build leaves nothing in the source tree
     subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
-                    "--target", str(target), str(EXAMPLE)], check=True, capture_output=True)
+                    "--target", str(target), str(source)], check=True, capture_output=True)
     return target
 
 

@@ -1,0 +1,131 @@
+# VGM-VS end to end (issue 7): both VGM-VS variants, every task scene, small and large perturbations.
+#   vgmvs bench configs/bench/vgmvs_e2e.yaml --trials 10 --workers 2 --out runs/vgmvs_e2e
+# Deviation from the paper, for CPU time: timeout_s 10 (paper: 60 s of simulated time). A trial that has not
+# converged after 10 s of simulated time is counted as non-convergent (reason timeout).
+# Needs models/vggt_omega_small_sim/model.safetensors and artifacts/<task>/{sim3.json,finetune.safetensors}
+# (docs/end_to_end.md).
+name: 'VGM-VS end to end (issue 7): small and large perturbations, 3 scenes'
+seed: 0
+loop:
+  rate_hz: 30
+  tau_t_mm: 0.3
+  tau_R_deg: 0.3
+  timeout_s: 10
+  settle_s: 0.2
+settings:
+  small:
+    label: Small
+    eval_type: Init. pose pert.
+    perturbation: small
+    trials: 20
+  large:
+    label: Large
+    eval_type: Init. pose pert.
+    perturbation: large
+    trials: 20
+methods:
+  vgmvs_sim3:
+    label: VGM-VS w/o FT
+    weights: VGGT-Ω small preset pre-trained in simulation (models/vggt_omega_small_sim) + Sim(3) fitted per scene
+    estimator: &id001
+      type: vggt_omega
+      checkpoint: models/vggt_omega_small_sim/model.safetensors
+      long_side: 160
+      threads: 1
+    adapter:
+      type: sim3
+      path: artifacts/{task}/sim3.json
+    controller:
+      type: pbvs
+  vgmvs_ft:
+    label: VGM-VS
+    weights: VGGT-Ω small preset pre-trained in simulation + camera head and hand–eye fine-tuned per scene
+    estimator: *id001
+    adapter:
+      type: finetune
+      path: artifacts/{task}/finetune.safetensors
+    controller:
+      type: pbvs
+tasks:
+  ram_insertion:
+    label: RAM insertion
+    scene:
+      type: pybullet_scene
+      name: ram_insertion
+    robot:
+      type: pybullet_thor
+      gripper_opening: 0.004
+      camera:
+        height: 240
+        width: 320
+        renderer: tiny
+      mount_error_mm:
+      - 2.0
+      - -1.0
+      - 1.5
+      mount_error_deg:
+      - 0.5
+      - -0.3
+      - 0.4
+    settings:
+    - small
+    - large
+    methods:
+    - vgmvs_sim3
+    - vgmvs_ft
+  cable_picking:
+    label: Cable picking
+    scene:
+      type: pybullet_scene
+      name: cable_picking
+    robot:
+      type: pybullet_panda
+      gripper_opening: 0.04
+      camera:
+        height: 240
+        width: 320
+        renderer: tiny
+      mount_error_mm:
+      - 2.0
+      - -1.0
+      - 1.5
+      mount_error_deg:
+      - 0.5
+      - -0.3
+      - 0.4
+    settings:
+    - small
+    - large
+    methods:
+    - vgmvs_sim3
+    - vgmvs_ft
+  cable_insertion:
+    label: Cable insertion
+    scene:
+      type: pybullet_scene
+      name: cable_insertion
+    robot:
+      type: pybullet_panda
+      gripper_opening: 0.012
+      camera:
+        height: 240
+        width: 320
+        renderer: tiny
+      mount_error_mm:
+      - 2.0
+      - -1.0
+      - 1.5
+      mount_error_deg:
+      - 0.5
+      - -0.3
+      - 0.4
+    settings:
+    - small
+    - large
+    methods:
+    - vgmvs_sim3
+    - vgmvs_ft
+plot:
+  task: ram_insertion
+  setting: large
+  trial: 0
