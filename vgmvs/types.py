@@ -6,7 +6,6 @@ OpenCV camera axes, quaternions XYZW.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Union
 
@@ -171,8 +170,3 @@ class RunResult:
             "median_tick_ms": float(np.median(ms)) if ms else None,
             **self.info,
         }
-
-
-def replace(obj: Any, **changes: Any) -> Any:
-    """dataclasses.replace, re-exported so callers need not import dataclasses for one call."""
-    return dataclasses.replace(obj, **changes)

@@ -12,10 +12,10 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from vgmvs import se3
+from vgmvs.config import ConfigError, format_validation_error, load_yaml
 from vgmvs.task import LinearTask
 
 Vec3 = tuple[float, float, float]
@@ -193,12 +193,8 @@ def load_scene_spec(name: str | None = None, path: str | Path | None = None) -> 
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"scene file {path} not found")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ValueError(f"{path}: not valid YAML: {exc}") from exc
+    data = load_yaml(path)  # ConfigError (a ValueError) for bad YAML or a non-mapping top level
     try:
         return SceneSpec.model_validate(data), path.parent
     except ValidationError as err:
-        lines = [f"{path}: {'.'.join(str(x) for x in e['loc'])}: {e['msg']}" for e in err.errors()]
-        raise ValueError("\n".join(lines)) from None
+        raise ConfigError(format_validation_error(str(path), "", err)) from None
