@@ -36,9 +36,24 @@ class Matches:
     tile: np.ndarray  # (M,) tile index (0 in the coarse phase)
 
 
+def similarity(desc_a: np.ndarray, desc_b: np.ndarray) -> np.ndarray:
+    """desc_a @ desc_b.T, float32, through cv2.gemm (single-threaded) instead of numpy's BLAS.
+
+    numpy's OpenBLAS splits a 256 x 128 x 256 product over both cores; on this shared 2-core machine the second
+    core is usually busy and the call then took 8-16 ms instead of ~0.3-1.7 ms (measured; cv2.gemm 1.7 ms).
+    """
+    import cv2
+
+    a = np.ascontiguousarray(desc_a, dtype=np.float32)
+    b = np.ascontiguousarray(desc_b, dtype=np.float32)
+    if a.size == 0 or b.size == 0:
+        return np.zeros((len(a), len(b)), np.float32)
+    return cv2.gemm(a, b, 1.0, None, 0.0, flags=cv2.GEMM_2_T)
+
+
 def mutual_nearest(desc_a: np.ndarray, desc_b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mutual nearest neighbours of unit rows: (indices into a, indices into b, cosine similarity)."""
-    S = desc_a @ desc_b.T
+    S = similarity(desc_a, desc_b)
     ab = np.argmax(S, axis=1)
     ba = np.argmax(S, axis=0)
     ia = np.flatnonzero(ba[ab] == np.arange(len(desc_a)))
