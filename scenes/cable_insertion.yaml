@@ -1,6 +1,12 @@
 # USB-C cable insertion (paper Sec. IV-A): the side of a laptop with a USB-C port, approached horizontally by
-# a Panda holding the plug. Smooth, weakly textured surfaces (brushed aluminium, grey riser, pale table).
-# World: z up, table top at z = 0, robot base at the origin; the laptop's left side faces the robot (-x).
+# a Panda holding the plug. Smooth, weakly textured surfaces (brushed aluminium, grey stand, pale table).
+# World: z up, table top at z = 0, robot base at the origin.
+# Layout: the laptop stands on a 24 cm stand in front of the robot, to its left, turned by 60 deg about the
+# vertical so that its left side (the ports) faces the robot at an angle: the plug goes in along world heading
+# 60 deg (not straight away from the base), at TCP (0.524, 0.130, 0.250) m. The collection sweep then backs off
+# obliquely past the base at a comfortable height: the paper's whole spiral is followed (docs/collection.md).
+# (Before, the laptop sat 8 cm high, straight ahead with the port facing the base: the sweep backed off
+# toward the base at table height, link 6 came to rest on the table and joint 4 reached its limit.)
 name: cable_insertion
 description: Panda inserts a held USB-C plug into the side port of a laptop (weakly textured)
 robot: pybullet_panda
@@ -13,10 +19,15 @@ textures:
 
 bodies:
   - {name: table, shape: box, size: [1.6, 1.2, 0.04], position: [0.4, 0.0, -0.02], texture: table}
-  - {name: riser, shape: box, size: [0.24, 0.40, 0.08], position: [0.62, 0.0, 0.04], texture: riser}
-  # the laptop base: 24 cm deep, 34 cm wide, 18 mm thick; its origin is the centre of its left side face
-  - {name: laptop, shape: box, size: [0.24, 0.34, 0.018], position: [0.62, 0.0, 0.089], texture: aluminium,
-     specular: 0.4}
+  # the stand: 14 x 26 cm, its top (z = 0.241) under the laptop's bottom; set back 8 cm from the laptop's port
+  # side (3 cm toward the hinge from the laptop's centre), so the laptop overhangs it there: the fingers, which
+  # reach below the laptop's bottom at the port, clear it, also after the dynamic setting slides the laptop
+  - {name: riser, shape: box, size: [0.14, 0.26, 0.241], position: [0.655, 0.256, 0.1205], rpy_deg: [0, 0, 60],
+     texture: riser}
+  # the laptop base: 24 cm deep, 34 cm wide, 18 mm thick; its origin is its centre, its left side (the ports)
+  # is the face at laptop x = -0.12
+  - {name: laptop, shape: box, size: [0.24, 0.34, 0.018], position: [0.64, 0.23, 0.25], rpy_deg: [0, 0, 60],
+     texture: aluminium, specular: 0.4}
   - {name: lid, parent: laptop, shape: box, size: [0.008, 0.34, 0.22], position: [0.135, 0.0, 0.112],
      rpy_deg: [0, -12, 0], texture: aluminium, specular: 0.4}
   - {name: screen_face, parent: lid, shape: box, size: [0.001, 0.32, 0.20], position: [-0.0045, 0.0, 0.0],
@@ -64,7 +75,7 @@ occluders:  # sheets lying on the laptop's front edge (visual only): 25% / 50% o
     - {name: sheet_50, parent: laptop, shape: box, size: [0.112, 0.34, 0.001], position: [-0.059, 0.0, 0.0100],
        color: [0.95, 0.95, 0.93, 1], collision: false}
 
-dynamic:  # the laptop slides on the riser by 3-5 cm and turns by up to 5 deg after the reference capture
+dynamic:  # the laptop slides on its stand by 3-5 cm and turns by up to 5 deg after the reference capture
   body: laptop
   translation_mm: [30.0, 50.0]
   direction_deg: [0.0, 360.0]

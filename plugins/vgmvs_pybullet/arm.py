@@ -7,7 +7,8 @@
   goal along the SE(3) geodesic under speed and acceleration limits; damped-least-squares IK (several
   refinement rounds, seeded with the previous solution) turns it into joint targets, which PD joint motors
   track under gravity (or, with ``drive: kinematic``, are set exactly). Contacts deeper than the margin
-  between the arm and scene bodies, or between non-adjacent links, raise ``RobotError(reason="collision")``.
+  between the arm and scene bodies, or between non-adjacent links, raise ``RobotError(reason="collision")``;
+  so does a shallower contact pressing harder than ``contact_force_limit_n`` (a link held back on the table).
 * The camera is rigidly mounted on the TCP: nominal ``T_e_c`` from the mount, true ``T_e_c`` = nominal with
   the configured mount error (hand–eye error). ``capture()`` stamps the image at its exposure midpoint and
   poses it there (interpolated from the 240 Hz state history).
@@ -188,9 +189,13 @@ class PybulletArm(Robot):
 
     # ----- extras other components use -----
     def attach(self, body: int, T_e_b: np.ndarray) -> None:
-        """Carry ``body`` rigidly with the TCP at T_e_b (a part held in the gripper); it may touch the arm."""
+        """Carry ``body`` rigidly with the TCP at T_e_b (a part held in the gripper). It is part of the tool: it
+        does not collide with the arm (a held part pressing on the fingers would push the arm off its goal by up
+        to ~0.1 mm: the motors have no integral action), and its contacts are not reported."""
         self._attached.append((body, np.asarray(T_e_b, dtype=np.float64).copy()))
         self.collision_exempt.add(body)
+        for link in range(-1, self._p.getNumJoints(self.body, physicsClientId=self.client)):
+            self._p.setCollisionFilterPair(self.body, body, link, -1, 0, physicsClientId=self.client)
         self._update_attached(self.ee_pose())
 
     def pose_at(self, t: float) -> np.ndarray:
@@ -427,21 +432,35 @@ class PybulletArm(Robot):
             p.resetBasePositionAndOrientation(body, pos.tolist(), quat.tolist(), physicsClientId=self.client)
 
     def _check_contacts(self) -> None:
+        """Raise RobotError("collision") for a contact deeper than the margin, or one pressing harder than
+        ``contact_force_limit_n`` (normal force summed over the contact points of one link pair: a link resting
+        on the table under load stays within the margin but is held back all the same)."""
         p = self._p
         margin = self.config.collision_margin_mm / 1000.0
+        force_limit = self.config.contact_force_limit_n
+        pressed: dict[tuple[int, int, int], list[float]] = {}  # (other, link_a, link_b) -> [force, depth]
         for cp in p.getContactPoints(bodyA=self.body, physicsClientId=self.client):
-            other, link_a, link_b, dist = cp[2], cp[3], cp[4], cp[8]
-            if dist > -margin:
-                continue
+            other, link_a, link_b, dist, force = cp[2], cp[3], cp[4], cp[8], cp[9]
             if other == self.body:
                 if abs(link_a - link_b) <= 2:
                     continue  # neighbours overlap by construction at their joint
-                what = f"self-collision {self.link_names.get(link_a)} / {self.link_names.get(link_b)}"
-            else:
-                if other in self.collision_exempt:
-                    continue
-                if link_a in self.model.base_links:
-                    continue  # the base stands on the table
-                label = self.body_labels.get(other, f"body {other}")
-                what = f"{self.link_names.get(link_a)} hit {label}"
-            raise RobotError(f"collision: {what} (penetration {-dist * 1000:.1f} mm)", "collision")
+            elif other in self.collision_exempt or link_a in self.model.base_links:
+                continue  # held parts; the base stands on the table
+            if dist <= -margin:
+                raise RobotError(f"collision: {self._contact_label(other, link_a, link_b)} (penetration "
+                                 f"{-dist * 1000:.1f} mm)", "collision")
+            if force_limit is not None and force > 0.0:
+                acc = pressed.setdefault((other, link_a, link_b), [0.0, 0.0])
+                acc[0] += force
+                acc[1] = max(acc[1], -dist)
+        for (other, link_a, link_b), (force, depth) in pressed.items():
+            if force > force_limit:
+                raise RobotError(f"collision: {self._contact_label(other, link_a, link_b)}, pressed with "
+                                 f"{force:.0f} N (contact_force_limit_n {force_limit:g} N; penetration "
+                                 f"{max(depth, 0.0) * 1000:.2f} mm, under the {margin * 1000:g} mm margin)",
+                                 "collision")
+
+    def _contact_label(self, other: int, link_a: int, link_b: int) -> str:
+        if other == self.body:
+            return f"self-collision {self.link_names.get(link_a)} / {self.link_names.get(link_b)}"
+        return f"{self.link_names.get(link_a)} hit {self.body_labels.get(other, f'body {other}')}"

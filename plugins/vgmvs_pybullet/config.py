@@ -68,6 +68,10 @@ class ArmConfig(BaseModel):
     workspace_max: Vec3 = (1.5, 1.5, 1.5)
     check_collisions: bool = True  # robot links vs scene bodies and non-adjacent self contacts
     collision_margin_mm: float = Field(0.5, ge=0)  # penetration deeper than this counts as a collision
+    # A link pressed onto a body with more than this normal force (N, summed over the contact points of the
+    # link pair) is a collision too, however shallow: rigid contacts hold penetration under the margin while
+    # the arm pushes. None: penetration only.
+    contact_force_limit_n: float | None = Field(100.0, gt=0)
     gravity: float = 9.81  # m/s^2, along world -z
     gripper_opening: float = Field(0.04, ge=0)  # distance between the fingers (m), held fixed
 

@@ -91,6 +91,42 @@ def test_collision_with_the_scene_is_reported(tmp_path):
         robot.close()
 
 
+def test_a_link_pressed_onto_the_scene_is_a_collision(tmp_path):
+    """A contact pressing harder than contact_force_limit_n is a collision even when its penetration stays under
+    the margin (rigid contacts hold it at ~0 mm while the arm pushes: the link is held back, nothing reported).
+    The margin is set to 5 cm here so that only the force can report it; without the limit the arm is just
+    held back."""
+    path = tmp_path / "block.yaml"
+    path.write_text(textwrap.dedent("""
+        name: block
+        bodies:
+          - {name: block, shape: box, size: [0.2, 0.2, 0.2], position: [0.5, 0.0, 0.1]}
+        target: {position: [0.5, 0.0, 0.35], rpy_deg: [180, 0, 0]}
+        look_at: {position: [0.5, 0.0, 0.2]}
+    """))
+    cam = CameraConfig(height=24, width=32, render=False)
+    for limit in (100.0, None):
+        robot = PandaRobot(PandaConfig(camera=cam, collision_margin_mm=50.0, contact_force_limit_n=limit))
+        scene = PybulletScene(PybulletSceneConfig(path=str(path)))
+        scene.build(robot)
+        try:
+            robot.reset(scene.target_ee_pose())
+            goal = scene.target_ee_pose() @ se3.make(t=[0.0, 0.0, 0.2])  # 20 cm down, 5 cm into the block
+            robot.command(goal)
+            if limit is None:
+                robot.advance(3.0)  # the blind spot: held back on the block, no error
+                assert se3.translation_norm(se3.inv(goal) @ robot.ee_pose()) > 0.03
+                continue
+            with pytest.raises(RobotError) as err:
+                robot.advance(3.0)
+            msg = str(err.value)
+            assert err.value.reason == "collision" and "block" in msg and "pressed with" in msg, msg
+            force = float(msg.split("pressed with ")[1].split(" N")[0])
+            assert force > 100.0
+        finally:
+            robot.close()
+
+
 def test_a_user_scene_from_yaml_alone(tmp_path):
     """A fourth scene written here (YAML only): it builds, renders its texture, moves and occludes."""
     path = tmp_path / "my_scene.yaml"
