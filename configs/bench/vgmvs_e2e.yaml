@@ -1,7 +1,6 @@
-# VGM-VS end to end (issue 7): both VGM-VS variants, every task scene, small and large perturbations.
-#   vgmvs bench configs/bench/vgmvs_e2e.yaml --trials 10 --workers 2 --out runs/vgmvs_e2e
-# Deviation from the paper, for CPU time: timeout_s 10 (paper: 60 s of simulated time). A trial that has not
-# converged after 10 s of simulated time is counted as non-convergent (reason timeout).
+# VGM-VS end to end (issue 7): both VGM-VS variants, every task scene, small and large perturbations,
+# the paper's protocol (non-convergent after 60 s of simulated time).
+#   vgmvs bench configs/bench/vgmvs_e2e.yaml --settings large --trials 20 --workers 2 --out runs/vgmvs_e2e
 # Needs models/vggt_omega_small_sim/model.safetensors and artifacts/<task>/{sim3.json,finetune.safetensors}
 # (docs/end_to_end.md).
 name: 'VGM-VS end to end (issue 7): small and large perturbations, 3 scenes'
@@ -10,7 +9,7 @@ loop:
   rate_hz: 30
   tau_t_mm: 0.3
   tau_R_deg: 0.3
-  timeout_s: 10
+  timeout_s: 60
   settle_s: 0.2
 settings:
   small:
