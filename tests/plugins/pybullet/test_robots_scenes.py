@@ -205,3 +205,43 @@ def test_bundled_occluders_hide_a_quarter_and_a_half(scene_name, robot_cls, cfg_
             assert abs(hidden - frac) < scene.spec.occlusion_tolerance, (setting, hidden)
     finally:
         robot.close()
+
+
+def test_cable_insertion_collection_sweep_is_clear():
+    """The paper's spiral in cable_insertion (configs/collect/cable_insertion.yaml), sampled at 2 Hz: every pose
+    has an IK solution continuing from the previous one, away from the joint limits, with every link (but the
+    base) at least 5 mm from the table, the stand and the laptop. The old layout (laptop 8 cm high, port facing
+    the base) failed this: link 6 down on the table, joint 4 at its limit (docs/collection.md)."""
+    from vgmvs.collect import ConicalSpiral, approach_axis, load_collect_config
+
+    cfg = load_collect_config("configs/collect/cable_insertion.yaml")
+    robot = PandaRobot(PandaConfig(camera=CameraConfig(height=24, width=32, render=False), gripper_opening=0.012,
+                                   mount_error_mm=cfg.robot.options()["mount_error_mm"],
+                                   mount_error_deg=cfg.robot.options()["mount_error_deg"]))
+    scene = PybulletScene(PybulletSceneConfig(name="cable_insertion"))
+    try:
+        scene.build(robot)
+        robot.reset(scene.target_ee_pose())
+        T_w_e0 = robot.ee_pose()
+        axis, source = approach_axis(scene, T_w_e0, robot.T_e_c)
+        assert source == "task" and abs(axis[2]) < 1e-6  # horizontal back-off (a side port)
+        spiral = ConicalSpiral(T_w_e0, robot.T_e_c, scene.look_at_point(), axis, cfg.spiral)
+        p = robot._p
+        q = robot.joint_positions()
+        worst_margin, worst_dist = np.inf, np.inf
+        for t in np.linspace(0.0, cfg.spiral.duration_s, 241):
+            q_new, err_t, _ = robot.solve_ik(spiral.T_w_e(t), q)
+            assert err_t < 1e-4, (t, err_t)
+            assert np.max(np.abs(q_new - q)) < 0.5, t  # no jump to another configuration
+            q = q_new
+            worst_margin = min(worst_margin, float(np.min(np.minimum(q - robot.q_lower, robot.q_upper - q))))
+            robot._set_joints(q)
+            p.performCollisionDetection(physicsClientId=robot.client)
+            for bid in scene.ids.values():
+                for cp in p.getClosestPoints(robot.body, bid, 0.02, physicsClientId=robot.client):
+                    if cp[3] not in robot.model.base_links:
+                        worst_dist = min(worst_dist, cp[8])
+        assert worst_margin > 0.1, worst_margin
+        assert worst_dist > 0.005, worst_dist
+    finally:
+        robot.close()
