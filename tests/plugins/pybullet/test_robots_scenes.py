@@ -68,8 +68,8 @@ def test_capture_is_stamped_and_posed_at_the_exposure_midpoint():
         robot.close()
 
 
-def test_collision_with_the_scene_is_reported(tmp_path):
-    """Driving the hand into a table-top block ends in RobotError(reason="collision")."""
+def _block_scene(tmp_path):
+    """A 20 cm block on the floor under the target (the collision tests drive the hand into it)."""
     path = tmp_path / "block.yaml"
     path.write_text(textwrap.dedent("""
         name: block
@@ -78,6 +78,12 @@ def test_collision_with_the_scene_is_reported(tmp_path):
         target: {position: [0.5, 0.0, 0.35], rpy_deg: [180, 0, 0]}
         look_at: {position: [0.5, 0.0, 0.2]}
     """))
+    return path
+
+
+def test_collision_with_the_scene_is_reported(tmp_path):
+    """Driving the hand into a table-top block ends in RobotError(reason="collision")."""
+    path = _block_scene(tmp_path)
     robot = PandaRobot(PandaConfig(camera=SMALL))
     scene = PybulletScene(PybulletSceneConfig(path=str(path)))
     scene.build(robot)
@@ -96,14 +102,7 @@ def test_a_link_pressed_onto_the_scene_is_a_collision(tmp_path):
     the margin (rigid contacts hold it at ~0 mm while the arm pushes: the link is held back, nothing reported).
     The margin is set to 5 cm here so that only the force can report it; without the limit the arm is just
     held back."""
-    path = tmp_path / "block.yaml"
-    path.write_text(textwrap.dedent("""
-        name: block
-        bodies:
-          - {name: block, shape: box, size: [0.2, 0.2, 0.2], position: [0.5, 0.0, 0.1]}
-        target: {position: [0.5, 0.0, 0.35], rpy_deg: [180, 0, 0]}
-        look_at: {position: [0.5, 0.0, 0.2]}
-    """))
+    path = _block_scene(tmp_path)
     cam = CameraConfig(height=24, width=32, render=False)
     for limit in (100.0, None):
         robot = PandaRobot(PandaConfig(camera=cam, collision_margin_mm=50.0, contact_force_limit_n=limit))
