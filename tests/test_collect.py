@@ -130,7 +130,7 @@ def test_spiral_jitter_bounded_smooth_and_seeded():
     ang = np.array([math.degrees(se3.angle_between(sp.look_at_T_w_c(sp.progress(t)), sp.T_w_c(t))) for t in ts])
     assert ang.max() <= 1.0 + 1e-9
     assert ang.max() > 0.7
-    assert ang[0] == 0.0
+    assert ang[0] < 1e-9  # zero at the apex, to float64 rounding (degrees)
     # smooth: between neighbouring samples (60 ms apart) the jitter changes by far less than its range
     assert np.max(np.abs(np.diff(ang))) < 0.2
     same = _spiral(jitter_deg=1.0, seed=3)

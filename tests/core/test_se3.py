@@ -60,7 +60,9 @@ def test_exp_log_round_trip(T):
 
 @given(poses())
 def test_angle_of_identity_relative_is_zero(T):
-    assert se3.angle_between(T, T) == 0.0
+    # not == 0.0: R^T R is I only to the last bit of the BLAS kernel's rounding; 1e-12 rad is still ~1e6 times
+    # below the smallest rotation any test or config uses
+    assert se3.angle_between(T, T) < 1e-12
     assert abs(se3.angle(T @ se3.inv(T))) < 1e-12
 
 

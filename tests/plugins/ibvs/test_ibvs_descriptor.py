@@ -66,8 +66,11 @@ def test_fast_dense_sift_equals_the_previous_implementation(cfg):
     assert got.shape == expected.shape and got.dtype == np.float32
     np.testing.assert_allclose(got, expected, atol=2e-5)
     np.testing.assert_array_equal(np.linalg.norm(got, axis=-1) == 0, np.linalg.norm(expected, axis=-1) == 0)
-    # batched = one at a time (the tiled phase describes G*G tiles in one call)
-    np.testing.assert_array_equal(got[1:2], DenseSift(cfg).describe(images[1:2]))
+    # batched = one at a time (the tiled phase describes G*G tiles in one call), to a few float32 ulps of the
+    # unit-norm descriptor: a batch of 4 and a batch of 1 may take different SIMD/BLAS paths on another CPU,
+    # while mixing up two images of the batch would move entries by ~0.1
+    eps = np.finfo(np.float32).eps
+    np.testing.assert_allclose(got[1:2], DenseSift(cfg).describe(images[1:2]), rtol=4 * eps, atol=4 * eps)
 
 
 def test_fast_dense_sift_same_matches_on_a_tile_batch():

@@ -14,6 +14,18 @@ from vgmvs_vggt.pose_encoding import (  # noqa: E402
     pose_encoding_to_T_c_c0,
 )
 
+# A few float32 ulps, relative: each decoded or encoded value is a handful of elementwise ops (sqrt, atan, tan,
+# products) away from its input, so CPUs whose SIMD kernels differ by an ulp or two still agree to this, while
+# a real defect (a wrong fov normalisation, W and H swapped, a transposed rotation, a dropped 2/|q|^2) moves a
+# value by percent or more. The absolute part covers entries of unit scale that cancel towards 0 (rotation
+# entries, the zeros of K); values with a scale (focal lengths of ~1000 px, cx, cy) get the relative part.
+ULPS = 8
+
+
+def _assert_close_f32(actual, expected):
+    eps = torch.finfo(expected.dtype).eps
+    torch.testing.assert_close(actual, expected, rtol=ULPS * eps, atol=ULPS * eps)
+
 
 @pytest.fixture(scope="module")
 def cases(data_dir):
@@ -21,20 +33,22 @@ def cases(data_dir):
 
 
 def test_encoding_matches_upstream_cases(cases):
-    """Each of the 8 encoding cases (incl. the qw = 0 and j/k/i-branch rotations) matches at atol 1e-6."""
+    """Each of the 8 encoding cases (incl. the qw = 0 and j/k/i-branch rotations) matches to a few float32 ulps."""
     for n in range(8):
         H, W = (int(v) for v in cases["enc_image_hw"][n])
         enc = extri_intri_to_pose_encoding(cases["enc_extrinsics"][n][None], cases["enc_intrinsics"][n][None], (H, W))
-        torch.testing.assert_close(enc[0], cases["enc_pose_encoding"][n], atol=1e-6, rtol=0)
+        assert enc.dtype == torch.float32
+        _assert_close_f32(enc[0], cases["enc_pose_encoding"][n])
 
 
 def test_decoding_matches_upstream_cases(cases):
-    """Unnormalised encodings decode to the upstream [R|t] and K at atol 1e-6."""
+    """Unnormalised encodings decode to the upstream [R|t] and K to a few float32 ulps (relative for K)."""
     for n in range(8):
         H, W = (int(v) for v in cases["dec_image_hw"][n])
         extr, K = pose_encoding_to_extri_intri(cases["dec_pose_encoding"][n][None], (H, W))
-        torch.testing.assert_close(extr[0], cases["dec_extrinsics"][n], atol=1e-6, rtol=0)
-        torch.testing.assert_close(K[0], cases["dec_intrinsics"][n], atol=1e-6, rtol=0)
+        assert extr.dtype == K.dtype == torch.float32
+        _assert_close_f32(extr[0], cases["dec_extrinsics"][n])
+        _assert_close_f32(K[0], cases["dec_intrinsics"][n])
 
 
 def test_T_c_c0_maps_reference_points_into_current_camera():
