@@ -75,7 +75,10 @@ class Sim3Adapter(MetricAdapter):
             raise RuntimeError("the sim3 adapter is not fitted: set adapter.path to a file written by `vgmvs adapt`")
         T = estimate.T_c_c0
         out = se3.make(self.R @ T[:3, :3] @ self.R.T, self.s * (self.R @ T[:3, 3]))
-        return RelativePose(T_c_c0=out, metric=True, info={**estimate.info, "sim3_s": self.s})
+        info = {**estimate.info, "sim3_s": self.s}
+        if "sym_dt" in info:  # symmetric inference's disagreement is a length too: metres after the scale
+            info["sym_dt"] = self.s * float(info["sym_dt"])
+        return RelativePose(T_c_c0=out, metric=True, info=info)
 
     # ------------------------------------------------------------------ fit
     def fit(self, estimator: Estimator, dataset, T_e_c: np.ndarray, progress: bool = True) -> dict[str, Any]:

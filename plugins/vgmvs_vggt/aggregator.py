@@ -11,6 +11,12 @@ then runs the current frames only through those two stages.
 
 ``pose_only=True`` returns only what the camera head reads: the last layer, camera+register tokens only (the
 last inter-frame block is run with those tokens as the only queries); the other list entries are None.
+
+Both frame orders at once (symmetric inference): ``forward_both_orders(current, reference)`` runs the pair
+(reference, current) and the swapped pair (current, reference) as one batch of two sequences. Per-frame work
+is shared where it does not depend on the order: the current image's patch embedding is computed once, the
+reference's frame block 0 in slot 0 is the cached one and in slot 1 it is cached too (``encode_reference(...,
+both_slots=True)``); only frame block 0 of the current image runs twice (once per slot of the special tokens).
 """
 
 from __future__ import annotations
@@ -36,6 +42,9 @@ class ReferenceTokens:
     patch_tokens: Tensor  # [1, h*w, C] normalised patch-embed tokens of the reference
     frame0_tokens: Tensor  # [1, T, C] output of frame block 0 for the reference (slot-0 special tokens)
     image_hw: tuple[int, int]  # (H, W) of the preprocessed reference image
+    # [1, T, C] frame block 0 for the reference as a non-first frame (slot-1 special tokens); set by
+    # ``encode_reference(..., both_slots=True)``, used by ``forward_both_orders``
+    frame0_tokens_slot1: Tensor | None = None
 
 
 class _AggregatorBase(nn.Module):
@@ -86,8 +95,12 @@ class _AggregatorBase(nn.Module):
             rest = torch.cat([both[:, 0:1].expand(batch, 1, -1, -1), rest], dim=1)
         return rest.reshape(batch * num_frames, *both.shape[2:])
 
-    def encode_reference(self, image: Tensor) -> ReferenceTokens:
-        """image [1, 3, H, W] or [1, 1, 3, H, W] in [0, 1] -> the reference's cacheable tokens."""
+    def encode_reference(self, image: Tensor, both_slots: bool = False) -> ReferenceTokens:
+        """image [1, 3, H, W] or [1, 1, 3, H, W] in [0, 1] -> the reference's cacheable tokens.
+
+        ``both_slots`` also runs frame block 0 with the slot-1 special tokens (the reference as the second
+        frame), which ``forward_both_orders`` needs.
+        """
         if image.dim() == 4:
             image = image[:, None]
         if image.shape[:2] != (1, 1):
@@ -97,7 +110,12 @@ class _AggregatorBase(nn.Module):
         tokens = torch.cat([self._special(1, 1, first=True).to(patches.dtype), patches], dim=1)
         rope = self._frame_rope(H // self.patch_size, W // self.patch_size)
         frame0 = self.frame_blocks[0](tokens, rope)
-        return ReferenceTokens(patch_tokens=patches, frame0_tokens=frame0, image_hw=(int(H), int(W)))
+        slot1 = None
+        if both_slots:
+            tokens1 = torch.cat([self._special(1, 1, first=False).to(patches.dtype), patches], dim=1)
+            slot1 = self.frame_blocks[0](tokens1, rope)
+        return ReferenceTokens(patch_tokens=patches, frame0_tokens=frame0, image_hw=(int(H), int(W)),
+                               frame0_tokens_slot1=slot1)
 
     def forward(
         self, images: Tensor, reference: ReferenceTokens | None = None, pose_only: bool = False
@@ -118,7 +136,42 @@ class _AggregatorBase(nn.Module):
         tokens = torch.cat([special, patches], dim=1)  # [B*Sc, T, C]
         T, C = tokens.shape[1], tokens.shape[2]
         frame_rope = self._frame_rope(h, w)
-        S = Sc + (reference is not None)
+        frame0 = None
+        if reference is not None:
+            cur = self.frame_blocks[0](tokens, frame_rope).view(B, Sc, T, C)
+            ref = reference.frame0_tokens.to(cur.dtype).expand(B, -1, -1)[:, None]
+            frame0 = torch.cat([ref, cur], dim=1)  # [B, S, T, C]
+        return self._alternate(tokens, frame0, B, Sc + (reference is not None), frame_rope, pose_only)
+
+    def forward_both_orders(self, images: Tensor, reference: ReferenceTokens, pose_only: bool = True
+                            ) -> list[Tensor | None]:
+        """One current image [1, 3, H, W] or [1, 1, 3, H, W] -> the token list of a batch of two sequences:
+        batch 0 is (reference, current), batch 1 is (current, reference). ``reference`` must come from
+        ``encode_reference(..., both_slots=True)``. See the module docstring for what is shared."""
+        if images.dim() == 4:
+            images = images[:, None]
+        if images.shape[:2] != (1, 1):
+            raise ValueError(f"forward_both_orders takes one current image, got shape {tuple(images.shape)}")
+        if reference.frame0_tokens_slot1 is None:
+            raise ValueError("the reference was encoded without both_slots=True")
+        H, W = images.shape[-2:]
+        if reference.image_hw != (H, W):
+            raise ValueError(f"reference was encoded at {reference.image_hw}, current images are {(H, W)}")
+        patches = self._embed(images)  # [1, h*w, C], shared by both orders
+        both = torch.cat([self.camera_token, self.register_token], dim=2)[0].to(patches.dtype)  # [2, 1+R, C]
+        tokens = torch.cat([both, patches.expand(2, -1, -1)], dim=1)  # the current image in slot 0 and in slot 1
+        frame_rope = self._frame_rope(H // self.patch_size, W // self.patch_size)
+        cur = self.frame_blocks[0](tokens, frame_rope)  # [2, T, C]
+        ref0 = reference.frame0_tokens.to(cur.dtype)
+        ref1 = reference.frame0_tokens_slot1.to(cur.dtype)
+        frame0 = torch.stack([torch.cat([ref0, cur[1:2]]), torch.cat([cur[0:1], ref1])])  # [2, 2, T, C]
+        return self._alternate(None, frame0, 2, 2, frame_rope, pose_only)
+
+    def _alternate(self, tokens: Tensor | None, frame0: Tensor | None, B: int, S: int, frame_rope: Rope | None,
+                   pose_only: bool) -> list[Tensor | None]:
+        """The alternating layers on [B*S, T, C] tokens; ``frame0`` [B, S, T, C] replaces layer 0's frame
+        block when given (the frames' frame-block-0 outputs were computed by the caller)."""
+        T, C = (frame0.shape[2], frame0.shape[3]) if frame0 is not None else (tokens.shape[1], tokens.shape[2])
         inter_rope = self._inter_rope(frame_rope, S)
         P = self.patch_token_start
         outputs: list[Tensor | None] = []
@@ -126,10 +179,8 @@ class _AggregatorBase(nn.Module):
             last = i == self.depth - 1
             kind = self.inter_types[i]
             # ---- frame attention
-            if i == 0 and reference is not None:
-                cur = self.frame_blocks[0](tokens, frame_rope).view(B, Sc, T, C)
-                ref = reference.frame0_tokens.to(cur.dtype).expand(B, -1, -1)[:, None]
-                frame_out = torch.cat([ref, cur], dim=1)  # [B, S, T, C]
+            if i == 0 and frame0 is not None:
+                frame_out = frame0
             elif pose_only and last and kind == "register":
                 q = torch.arange(P, device=tokens.device)
                 frame_out = self.frame_blocks[i](tokens.view(B * S, T, C), frame_rope, q).view(B, S, P, C)

@@ -4,6 +4,9 @@
 (patch embedding and frame block 0) once; ``estimate`` then runs only the current image through them, the
 remaining alternating-attention layers on both frames (pose-only: the last inter-frame block updates just the
 camera+register tokens) and the camera head. The dense/depth head is never built.
+
+``symmetric: true`` also runs the swapped pair (current first) in the same batch and returns the SE(3) mean of
+``T_c_c0`` and the inverse of the swapped prediction, with their disagreement in ``info`` (``symmetric.py``).
 """
 
 from __future__ import annotations
@@ -98,21 +101,38 @@ class VggtOmegaEstimator(Estimator):
         dt = self._torch.bfloat16 if self.config.autocast == "bf16" else self._torch.float16
         return self._torch.autocast(device_type="cuda", dtype=dt)
 
-    def _to_estimate(self, enc, started: float) -> RelativePose:
+    def _frame0_in_frame1(self, enc) -> np.ndarray:
+        """[2, 9] encoding of one sequence -> the pose of frame 0's camera in frame 1's camera."""
         from .pose_encoding import pose_encoding_to_T_c_c0
 
+        T = pose_encoding_to_T_c_c0(enc[1])
+        if self.config.compose_with_reference:
+            T = T @ np.linalg.inv(pose_encoding_to_T_c_c0(enc[0]))
+        return T
+
+    def _to_estimate(self, enc, started: float) -> RelativePose:
+        """enc [2, 9] of (reference, current), or [2, 2, 9] of both orders (symmetric)."""
         enc = enc.float().cpu()
+        fwd = enc[0] if enc.dim() == 3 else enc
         try:
-            T_c_c0 = pose_encoding_to_T_c_c0(enc[1])
-            if self.config.compose_with_reference:
-                T_c_c0 = T_c_c0 @ np.linalg.inv(pose_encoding_to_T_c_c0(enc[0]))
+            T_c_c0 = self._frame0_in_frame1(fwd)
+            if enc.dim() == 3:
+                from vgmvs import se3
+
+                from .symmetric import disagreement, symmetric_mean
+
+                T_bwd = se3.inv(self._frame0_in_frame1(enc[1]))  # the swapped pass predicts T_c0_c
+                sym = disagreement(T_c_c0, T_bwd)
+                T_c_c0 = symmetric_mean(T_c_c0, T_bwd)
         except ValueError as exc:
             raise EstimationError(f"{self.name}: {exc}", reason="estimator_failed") from exc
         info: dict[str, Any] = {
-            "fov_h": float(enc[1, 7]),
-            "fov_w": float(enc[1, 8]),
+            "fov_h": float(fwd[1, 7]),
+            "fov_w": float(fwd[1, 8]),
             "ms": (time.perf_counter() - started) * 1000.0,
         }
+        if enc.dim() == 3:
+            info.update(sym)
         return RelativePose(T_c_c0=T_c_c0, metric=False, info=info)
 
     # ------------------------------------------------------------------ Estimator
@@ -120,7 +140,7 @@ class VggtOmegaEstimator(Estimator):
         torch = self._torch
         x = self.preprocess(frame.rgb)
         with torch.inference_mode(), self._autocast():
-            self._ref = self.model.encode_reference(x)
+            self._ref = self.model.encode_reference(x, both_slots=self.config.symmetric)
         self.input_hw = tuple(x.shape[-2:])
 
     def estimate(self, frame: Frame) -> RelativePose:
@@ -131,9 +151,12 @@ class VggtOmegaEstimator(Estimator):
         x = self.preprocess(frame.rgb, self.input_hw)
         with torch.inference_mode():
             with self._autocast():
-                tokens = self.model.aggregate(x[:, None], reference_tokens=self._ref, pose_only=True)
-            enc = self.model.predict_pose_enc(tokens)[0]
-        return self._to_estimate(enc, t0)
+                if self.config.symmetric:
+                    tokens = self.model.aggregate_both_orders(x, self._ref, pose_only=True)
+                else:
+                    tokens = self.model.aggregate(x[:, None], reference_tokens=self._ref, pose_only=True)
+            enc = self.model.predict_pose_enc(tokens)
+        return self._to_estimate(enc if self.config.symmetric else enc[0], t0)
 
     def estimate_pair(self, reference_rgb: np.ndarray, current_rgb: np.ndarray) -> RelativePose:
         """Uncached: both images through the whole network (what ``estimate`` must equal)."""
@@ -141,11 +164,14 @@ class VggtOmegaEstimator(Estimator):
         t0 = time.perf_counter()
         ref = self.preprocess(reference_rgb)
         cur = self.preprocess(current_rgb, tuple(ref.shape[-2:]))
+        pairs = torch.stack([ref[0], cur[0]])[None]
+        if self.config.symmetric:  # both orders as two independent sequences, nothing shared
+            pairs = torch.cat([pairs, torch.stack([cur[0], ref[0]])[None]])
         with torch.inference_mode():
             with self._autocast():
-                tokens = self.model.aggregate(torch.stack([ref[0], cur[0]])[None], pose_only=True)
-            enc = self.model.predict_pose_enc(tokens)[0]
-        return self._to_estimate(enc, t0)
+                tokens = self.model.aggregate(pairs, pose_only=True)
+            enc = self.model.predict_pose_enc(tokens)
+        return self._to_estimate(enc if self.config.symmetric else enc[0], t0)
 
     # ------------------------------------------------------------------ adaptation
     def load_camera_head(self, path) -> dict[str, Any]:

@@ -24,6 +24,9 @@ class VggtOmegaConfig(BaseModel):
     autocast: Literal["none", "bf16", "fp16"] = "bf16"  # aggregator autocast on CUDA (ignored on CPU)
     threads: int | None = Field(None, gt=0)  # torch intra-op threads on CPU (None: torch default)
     compose_with_reference: bool = False  # T_c_c0 = E_1 inv(E_0) instead of E_1 (paper: g_0 is discarded)
+    # also run the swapped pair (current first) and average T_c_c0 with the inverse of its prediction on SE(3);
+    # info gets their disagreement (sym_dt, sym_dR_deg) and a scale-free `confidence` (docs/vggt.md)
+    symmetric: bool = False
 
 
 class VggtConfig(VggtOmegaConfig):

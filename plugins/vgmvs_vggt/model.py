@@ -6,6 +6,7 @@ Both classes share one interface, used by the estimator and by the camera-head f
 * ``model.camera_head`` — the trainable part;
 * ``model.encode_reference(image)`` -> :class:`ReferenceTokens`, the reference's cacheable work;
 * ``model.aggregate(images, reference_tokens=None, pose_only=True)`` -> aggregated token list;
+* ``model.aggregate_both_orders(image, reference_tokens)`` -> the token list of both frame orders (batch of 2);
 * ``model.predict_pose_enc(tokens)`` -> pose encoding [B, S, 9] (camera head only);
 * ``model(images)`` -> dict like upstream ``forward`` (``pose_enc``, plus ``depth``/``depth_conf`` when the
   depth head is built).
@@ -39,9 +40,16 @@ class _PoseModel(nn.Module):
     def patch_size(self) -> int:
         return self.config.patch_size
 
-    def encode_reference(self, image: Tensor) -> ReferenceTokens:
-        """Reference image [1, 3, H, W] in [0, 1] -> its tokens after the patch embedding and frame block 0."""
-        return self.aggregator.encode_reference(image)
+    def encode_reference(self, image: Tensor, both_slots: bool = False) -> ReferenceTokens:
+        """Reference image [1, 3, H, W] in [0, 1] -> its tokens after the patch embedding and frame block 0
+        (``both_slots``: also as a non-first frame, for ``aggregate_both_orders``)."""
+        return self.aggregator.encode_reference(image, both_slots=both_slots)
+
+    def aggregate_both_orders(self, image: Tensor, reference_tokens: ReferenceTokens, pose_only: bool = True
+                              ) -> list[Tensor | None]:
+        """One current image [1, 3, H, W] -> the token list of the batch [(reference, current), (current,
+        reference)]; the per-frame work both orders share is done once (``aggregator.forward_both_orders``)."""
+        return self.aggregator.forward_both_orders(image, reference_tokens, pose_only=pose_only)
 
     def aggregate(
         self, images: Tensor, reference_tokens: ReferenceTokens | None = None, pose_only: bool = True
