@@ -13,6 +13,15 @@ from typing import Any
 import numpy as np
 
 
+def _peak_rss_mib() -> float:
+    """Peak resident set size of this process so far (Linux reports KiB, macOS bytes)."""
+    import resource
+    import sys
+
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return rss / (1024.0 * 1024.0) if sys.platform == "darwin" else rss / 1024.0
+
+
 def _stats(ms: list[float], cpu_ms: list[float]) -> dict[str, float]:
     a = np.asarray(ms)
     return {
@@ -34,6 +43,7 @@ def bench(
     threads: int | None = None,
     dtype: str = "float32",
     autocast: str = "bf16",
+    pair: bool = True,
 ) -> dict[str, Any]:
     """Run the benchmark; returns a JSON-friendly dict (see ``format_report``)."""
     import torch
@@ -75,7 +85,7 @@ def bench(
     sync()
     ref_ms = (time.perf_counter() - t0) * 1000.0
     c = timed(lambda i: est.estimate(frames[1 + i % 3]))
-    u = timed(lambda i: est.estimate_pair(frames[0].rgb, frames[1 + i % 3].rgb))
+    u = timed(lambda i: est.estimate_pair(frames[0].rgb, frames[1 + i % 3].rgb)) if pair else None
     return {
         "preset": preset,
         "variant": variant,
@@ -85,7 +95,7 @@ def bench(
         "iters": iters,
         "step_cached": c,
         "pair_uncached": u,
-        "cached_over_uncached": c["median_ms"] / u["median_ms"],
+        "cached_over_uncached": c["median_ms"] / u["median_ms"] if u else None,
         "set_reference_ms": ref_ms,
         "torch": torch.__version__,
         "device": str(est.device) + (f" ({torch.cuda.get_device_name(est.device)})" if est.device.type == "cuda" else
@@ -93,19 +103,28 @@ def bench(
         "threads": torch.get_num_threads(),
         "dtype": dtype,
         "autocast": autocast if est.device.type == "cuda" else "none",
+        "peak_rss_mib": _peak_rss_mib(),
     }
 
 
 def format_report(r: dict[str, Any]) -> str:
     c, u = r["step_cached"], r["pair_uncached"]
-    return "\n".join([
+    lines = [
         f"preset {r['preset']} ({r['variant']}, {r['parameters'] / 1e6:.2f} M params), input {r['input_hw'][0]}x"
         f"{r['input_hw'][1]} -> model {r['model_hw'][0]}x{r['model_hw'][1]}, {r['iters']} iters",
         f"  servo step, reference cached: median {c['median_ms']:.2f} ms  p90 {c['p90_ms']:.2f} ms "
         f"({1000.0 / c['median_ms']:.1f} Hz)  min {c['min_ms']:.2f}  cpu {c['cpu_median_ms']:.2f} ms",
-        f"  uncached pair:                median {u['median_ms']:.2f} ms  p90 {u['p90_ms']:.2f} ms  "
-        f"min {u['min_ms']:.2f}  cpu {u['cpu_median_ms']:.2f} ms",
-        f"  cached / uncached: {r['cached_over_uncached']:.3f}   set_reference: {r['set_reference_ms']:.1f} ms",
+    ]
+    if u is not None:
+        lines += [
+            f"  uncached pair:                median {u['median_ms']:.2f} ms  p90 {u['p90_ms']:.2f} ms  "
+            f"min {u['min_ms']:.2f}  cpu {u['cpu_median_ms']:.2f} ms",
+            f"  cached / uncached: {r['cached_over_uncached']:.3f}   set_reference: {r['set_reference_ms']:.1f} ms",
+        ]
+    else:
+        lines.append(f"  set_reference: {r['set_reference_ms']:.1f} ms (uncached pair not measured)")
+    lines += [
         f"  torch {r['torch']}, device {r['device']}, threads {r['threads']}, dtype {r['dtype']}, "
-        f"autocast {r['autocast']}",
-    ])
+        f"autocast {r['autocast']}, peak RSS {r['peak_rss_mib']:.0f} MiB",
+    ]
+    return "\n".join(lines)

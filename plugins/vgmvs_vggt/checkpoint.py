@@ -2,7 +2,12 @@
 camera-head-only checkpoints for the fine-tuning adapter.
 
 Full checkpoints: ``.safetensors``, or ``.pt``/``.pth``/``.bin`` holding a state dict or ``{"model": state_dict}``
-(a leading ``module.`` from DDP is stripped). Weights are never downloaded: paths are local files.
+(a leading ``module.`` from DDP is stripped), read with ``torch.load(weights_only=True)`` (no pickled code runs).
+A checkpoint is a local path or an ``hf://OWNER/REPO/FILE[@REVISION]`` URI, resolved through the Hugging Face hub
+cache by ``vgmvs_vggt.hub`` (the optional extra ``vgmvs[hub]``).
+
+The text-alignment head of the text-aligned VGGT-Ω checkpoint (``text_alignment_head.*``) is never built: its
+keys are skipped with a message (``skipped_text_alignment``), not treated as a mismatch.
 
 Camera-head checkpoints (``save_camera_head``): a ``.safetensors`` file with the ``camera_head.*`` tensors and
 string metadata ``vgmvs_format = "vggt_camera_head/1"``, ``variant``, ``camera_head_config`` (JSON) and
@@ -13,6 +18,7 @@ from __future__ import annotations
 
 import functools
 import json
+import logging
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +32,10 @@ DENSE_PREFIXES = {
     "vggt_omega": ("dense_head.", "text_alignment_head."),
     "vggt": ("point_head.", "depth_head.", "track_head."),
 }
+# The text-aligned VGGT-Omega checkpoint's extra head: never built, even with the dense head.
+TEXT_ALIGNMENT_PREFIX = "text_alignment_head."
 CAMERA_HEAD_FORMAT = "vggt_camera_head/1"
+log = logging.getLogger(__name__)
 
 
 class CheckpointError(ValueError):
@@ -34,10 +43,13 @@ class CheckpointError(ValueError):
 
 
 def read_state_dict(path: str | Path) -> dict[str, Tensor]:
-    """Tensors of a local checkpoint file, on CPU, with their stored dtypes."""
-    p = Path(path)
+    """Tensors of a checkpoint (a local file or an ``hf://`` URI), on CPU, with their stored dtypes."""
+    from .hub import local_checkpoint
+
+    p = local_checkpoint(path)
     if not p.is_file():
-        raise FileNotFoundError(f"{p}: checkpoint not found; point estimator.checkpoint at a local file")
+        raise FileNotFoundError(f"{p}: checkpoint not found; point estimator.checkpoint at a local file or at "
+                                f"hf://OWNER/REPO/FILE")
     if p.suffix == ".safetensors":
         from safetensors.torch import load_file
 
@@ -103,7 +115,7 @@ def detect_preset(sd: dict[str, Tensor], enable_depth: bool = False) -> str:
     """Name of the preset whose keys and shapes the state dict has (dense-head keys ignored unless
     ``enable_depth``). Raises CheckpointError against the closest preset of the same variant."""
     variant = detect_variant(sd)
-    drop = () if enable_depth else DENSE_PREFIXES[variant]
+    drop = (TEXT_ALIGNMENT_PREFIX,) if enable_depth else DENSE_PREFIXES[variant]
     core = {k: v for k, v in sd.items() if not k.startswith(drop)} if drop else sd
     best: tuple[int, str, tuple] | None = None
     cam = sd.get("aggregator.camera_token")
@@ -128,14 +140,20 @@ def detect_preset(sd: dict[str, Tensor], enable_depth: bool = False) -> str:
     )
 
 
+def text_alignment_keys(sd: dict[str, Tensor]) -> list[str]:
+    """The keys of the text-alignment head (only the text-aligned VGGT-Omega checkpoint has them)."""
+    return [k for k in sd if k.startswith(TEXT_ALIGNMENT_PREFIX)]
+
+
 def load_state_dict_checked(model: nn.Module, sd: dict[str, Tensor], name: str = "the model") -> list[str]:
     """Strict load that reports missing/unexpected/mis-shaped keys itself. Dense-head keys are dropped
-    (and returned) when the model was built without its dense head."""
+    (and returned) when the model was built without its dense head; text-alignment keys always are."""
     variant = model.config.variant
-    dropped: list[str] = []
-    if not getattr(model, "enable_depth", False):
-        dropped = [k for k in sd if k.startswith(DENSE_PREFIXES[variant])]
-        sd = {k: v for k, v in sd.items() if k not in set(dropped)}
+    drop = DENSE_PREFIXES[variant] if not getattr(model, "enable_depth", False) else (TEXT_ALIGNMENT_PREFIX,)
+    dropped = [k for k in sd if k.startswith(drop)]
+    if dropped:
+        gone = set(dropped)
+        sd = {k: v for k, v in sd.items() if k not in gone}
     expected = {k: tuple(v.shape) for k, v in model.state_dict().items()}
     missing, unexpected, shape = diff_state_dict(expected, sd)
     if missing or unexpected or shape:
@@ -159,19 +177,30 @@ def load_checkpoint(
     Returns the model in eval mode; ``model.checkpoint_info`` holds path, preset, dropped dense keys and the
     stored dtypes.
     """
+    from .hub import local_checkpoint, published
     from .model import build_model
 
-    sd = read_state_dict(path)
+    local = local_checkpoint(path)
+    sd = read_state_dict(local)
     if config is None:
         preset_name = preset_name or detect_preset(sd, enable_depth=enable_depth)
         config = preset(preset_name)
     model = build_model(config, enable_depth=enable_depth)
     dropped = load_state_dict_checked(model, sd, name=f"{preset_name or 'the given config'} ({path})")
+    text = text_alignment_keys(sd)
+    if text:
+        n = sum(sd[k].numel() for k in text)
+        log.warning("%s: skipped the text-alignment head (%d keys, %s parameters): the pose estimator does not "
+                    "use it", path, len(text), f"{n:,}")
+    pub = published(path)
     model.checkpoint_info = {
-        "path": str(path),
+        "path": str(local),
+        "source": str(path),
+        "published": pub.name if pub else None,
         "preset": preset_name,
         "variant": config.variant,
         "dropped_keys": len(dropped),
+        "skipped_text_alignment": len(text),
         "stored_dtypes": sorted({str(v.dtype).replace("torch.", "") for v in sd.values()}),
     }
     return model.to(device=device, dtype=dtype).eval()

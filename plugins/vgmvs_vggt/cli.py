@@ -1,9 +1,11 @@
-"""``vgmvs vggt inspect CHECKPOINT`` and ``vgmvs vggt bench --preset P --height H --width W``."""
+"""``vgmvs vggt inspect CHECKPOINT``, ``vgmvs vggt fetch hf://OWNER/REPO/FILE[@REV]`` and
+``vgmvs vggt bench --preset P --height H --width W``."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 from collections import defaultdict
 
 
@@ -12,9 +14,17 @@ def add_commands(subparsers) -> None:
     sub = p.add_subparsers(dest="vggt_command", required=True)
 
     ins = sub.add_parser("inspect", help="variant, preset, parameter counts per module and dtypes of a checkpoint")
-    ins.add_argument("checkpoint", help="local .safetensors / .pt / .pth file")
+    ins.add_argument("checkpoint", help="local .safetensors / .pt / .pth file, or hf://OWNER/REPO/FILE[@REVISION]")
     ins.add_argument("--json", action="store_true", help="print JSON instead of text")
     ins.set_defaults(func=cmd_inspect)
+
+    fe = sub.add_parser("fetch", help="download a checkpoint from the Hugging Face hub into its cache, then inspect it",
+                        description="Download hf://OWNER/REPO/FILE[@REVISION] into the standard hub cache (HF_HOME) "
+                        "with a progress bar, print its local path and the `vgmvs vggt inspect` summary. Needs "
+                        "pip install \"vgmvs[hub]\"; gated repositories need HF_TOKEN or `hf auth login`.")
+    fe.add_argument("uri", help="hf://OWNER/REPO/FILE[@REVISION], e.g. hf://facebook/VGGT-Omega/vggt_omega_1b_512.pt")
+    fe.add_argument("--json", action="store_true", help="print JSON (path and inspect summary) instead of text")
+    fe.set_defaults(func=cmd_fetch)
 
     b = sub.add_parser("bench", help="latency of a servo step (reference cached) and of an uncached pair")
     b.add_argument("--preset", default="vggt_omega_small")
@@ -26,15 +36,19 @@ def add_commands(subparsers) -> None:
     b.add_argument("--threads", type=int, default=None)
     b.add_argument("--dtype", default="float32", choices=["float32", "bfloat16", "float16"])
     b.add_argument("--autocast", default="bf16", choices=["none", "bf16", "fp16"])
+    b.add_argument("--no-pair", action="store_true", help="skip the uncached pair (halves the time of a big model)")
     b.add_argument("--json", action="store_true", help="print JSON instead of text")
     b.set_defaults(func=cmd_bench)
 
 
 def inspect_checkpoint(path: str) -> dict:
-    """Variant, preset (or the mismatch), parameter counts per module, dtypes of a checkpoint file."""
-    from .checkpoint import CheckpointError, detect_preset, detect_variant, read_state_dict
+    """Variant, preset (or the mismatch), parameter counts per module, dtypes, and which published checkpoint
+    it is (by file name, checked against the architecture and the text-alignment keys)."""
+    from .checkpoint import CheckpointError, detect_preset, detect_variant, read_state_dict, text_alignment_keys
+    from .hub import local_checkpoint, published
 
-    sd = read_state_dict(path)
+    local = local_checkpoint(path)
+    sd = read_state_dict(local)
     variant = detect_variant(sd)
     preset, error = None, None
     for depth in (True, False):
@@ -54,8 +68,13 @@ def inspect_checkpoint(path: str) -> dict:
         parts = k.split(".")
         top[parts[0]] += v.numel()
         second[".".join(parts[:2])] += v.numel()
+    text = text_alignment_keys(sd)
     return {
-        "path": str(path),
+        "path": str(local),
+        "source": str(path),
+        "published": _published_info(published(path), preset, bool(text)),
+        "text_alignment": {"keys": len(text), "parameters": sum(sd[k].numel() for k in text),
+                           "skipped": bool(text)},
         "variant": variant,
         "preset": preset,
         "preset_error": None if preset else error,
@@ -67,21 +86,78 @@ def inspect_checkpoint(path: str) -> dict:
     }
 
 
+def _published_info(pub, preset: str | None, has_text: bool) -> dict | None:
+    """The published checkpoint a file name stands for, and whether the file's contents agree with it."""
+    if pub is None:
+        return None
+    problems = []
+    if preset != "vggt_omega_1b":
+        problems.append(f"its architecture is {preset or 'no preset'}, not vggt_omega_1b")
+    if has_text != pub.text_aligned:
+        problems.append("it has text-alignment keys" if has_text else "it has no text-alignment keys")
+    return {"name": pub.name, "uri": pub.uri, "resolution": pub.resolution, "text_aligned": pub.text_aligned,
+            "note": pub.note, "matches": not problems, "problems": problems}
+
+
+def summary_lines(info: dict) -> list[str]:
+    """The text report of ``inspect_checkpoint`` (also printed by ``vgmvs vggt fetch``)."""
+    lines = [f"{info['path']}: {info['variant']}, preset {info['preset'] or '(none matches)'}, {info['keys']} keys, "
+             f"{info['parameters']:,} parameters"]
+    pub = info["published"]
+    if pub is not None:
+        verdict = "" if pub["matches"] else " -- but the file does not fit it: " + "; ".join(pub["problems"])
+        lines.append(f"published checkpoint {pub['name']} ({pub['resolution']} px, text-aligned "
+                     f"{'yes' if pub['text_aligned'] else 'no'}): {pub['note']}; estimator.long_side: "
+                     f"{pub['resolution']} matches its training resolution{verdict}")
+    ta = info["text_alignment"]
+    if ta["keys"]:
+        lines.append(f"text-alignment head: {ta['keys']} keys, {ta['parameters']:,} parameters -- skipped when "
+                     f"loaded (the pose estimator does not use it)")
+    if info["preset_error"]:
+        lines.append(info["preset_error"])
+    lines.append("dtypes (elements): " + ", ".join(f"{k} {v:,}" for k, v in info["dtypes"].items()))
+    for name, n in info["parameters_per_module"].items():
+        lines.append(f"  {name:<34} {n:>15,}")
+        for sub, m in info["parameters_per_submodule"].items():
+            if sub.startswith(name + "."):
+                lines.append(f"    {sub:<32} {m:>15,}")
+    return lines
+
+
+def _one_line_error(exc: Exception) -> int:
+    print(f"error: {exc}", file=sys.stderr)
+    return 2
+
+
 def cmd_inspect(args: argparse.Namespace) -> int:
-    info = inspect_checkpoint(args.checkpoint)
+    from .hub import HubError
+
+    try:
+        info = inspect_checkpoint(args.checkpoint)
+    except HubError as exc:
+        return _one_line_error(exc)
+    print(json.dumps(info, indent=2) if args.json else "\n".join(summary_lines(info)))
+    return 0
+
+
+def cmd_fetch(args: argparse.Namespace) -> int:
+    from .hub import HubError, is_hub_uri, published, resolve
+
+    if not is_hub_uri(args.uri):
+        return _one_line_error(ValueError(f"{args.uri!r}: fetch takes hf://OWNER/REPO/FILE[@REVISION]; "
+                                          f"a local file needs no fetching (`vgmvs vggt inspect FILE`)"))
+    try:
+        path = resolve(args.uri)  # huggingface_hub draws the progress bar on stderr
+        info = inspect_checkpoint(str(path))
+    except HubError as exc:
+        return _one_line_error(exc)
+    info["source"] = args.uri
+    info["published"] = _published_info(published(args.uri), info["preset"], info["text_alignment"]["keys"] > 0)
     if args.json:
         print(json.dumps(info, indent=2))
         return 0
-    print(f"{info['path']}: {info['variant']}, preset {info['preset'] or '(none matches)'}, {info['keys']} keys, "
-          f"{info['parameters']:,} parameters")
-    if info["preset_error"]:
-        print(info["preset_error"])
-    print("dtypes (elements): " + ", ".join(f"{k} {v:,}" for k, v in info["dtypes"].items()))
-    for name, n in info["parameters_per_module"].items():
-        print(f"  {name:<34} {n:>15,}")
-        for sub, m in info["parameters_per_submodule"].items():
-            if sub.startswith(name + "."):
-                print(f"    {sub:<32} {m:>15,}")
+    print(path)
+    print("\n".join(summary_lines(info)))
     return 0
 
 
@@ -89,6 +165,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from .bench import bench, format_report
 
     r = bench(preset=args.preset, height=args.height, width=args.width, iters=args.iters, warmup=args.warmup,
-              device=args.device, threads=args.threads, dtype=args.dtype, autocast=args.autocast)
+              device=args.device, threads=args.threads, dtype=args.dtype, autocast=args.autocast,
+              pair=not args.no_pair)
     print(json.dumps(r, indent=2) if args.json else format_report(r))
     return 0
