@@ -49,6 +49,15 @@ class LoopConfig(Strict):
     max_step_t_mm: float = Field(20.0, gt=0)  # per-tick clamp on the commanded translation
     max_step_R_deg: float = Field(10.0, gt=0)  # per-tick clamp on the commanded rotation
     settle_s: float = Field(0.0, ge=0)  # robot time to wait after convergence before the task motion
+    # Premature-convergence guard (beyond the paper; the defaults are the paper's rule, docs/loop.md). A tick
+    # "counts" when its increment is below tau_t_mm / tau_R_deg and the estimate passes every gate set below;
+    # the loop converges after `converge_ticks` counting ticks in a row (ticks that do not count are commanded).
+    converge_ticks: int = Field(1, ge=1)  # consecutive counting ticks needed (paper: 1)
+    # gates on a symmetric estimator's info (vggt_omega `symmetric: true`); None = off. An estimate without the
+    # key is a configuration error. Disagreement is measured in the camera frame, in the estimate's units
+    max_disagreement_mm: float | None = Field(None, gt=0)  # info["sym_dt"] (m after a metric adapter) below this
+    max_disagreement_deg: float | None = Field(None, gt=0)  # info["sym_dR_deg"] below this
+    min_confidence: float | None = Field(None, ge=0, le=1)  # info["confidence"] at least this (scale-free)
 
 
 class TrialConfig(Strict):

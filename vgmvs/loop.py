@@ -1,5 +1,8 @@
 """The closed servo loop (DESIGN.md "The loop"; paper eqs. eq:relative_pose, eq:cam_to_ee, eq:command).
 
+Stopping rule: the paper's (converged at the first tick whose increment is below tau_t / tau_R) by default;
+``LoopConfig.converge_ticks`` and the confidence gates make it a premature-convergence guard (docs/loop.md).
+
 Failures are data: an estimator that cannot estimate, a command the robot refuses, a collision or the
 timeout end the trial with a reason instead of raising.
 """
@@ -13,7 +16,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from vgmvs import se3
-from vgmvs.config import LoopConfig
+from vgmvs.config import ConfigError, LoopConfig
 from vgmvs.interfaces import Controller, Estimator, MetricAdapter, Robot, RunObserver
 from vgmvs.types import EstimationError, RelativePose, RobotError, RunResult, StepRecord
 
@@ -41,6 +44,27 @@ def _is_finite_estimate(estimate) -> bool:
     return bool(np.all(np.isfinite(estimate.s)) and np.all(np.isfinite(estimate.s_star)))
 
 
+def guard_passes(loop: LoopConfig, estimate) -> bool:
+    """Whether a below-threshold tick's estimate passes the loop's confidence gates (True when none is set).
+
+    Raises ConfigError when a gate is set and the estimate does not report the value it reads.
+    """
+    gates = ((loop.max_disagreement_mm, "sym_dt", lambda v, g: v * 1000.0 < g, "max_disagreement_mm"),
+             (loop.max_disagreement_deg, "sym_dR_deg", lambda v, g: v < g, "max_disagreement_deg"),
+             (loop.min_confidence, "confidence", lambda v, g: v >= g, "min_confidence"))
+    info = getattr(estimate, "info", None) or {}
+    ok = True
+    for gate, key, passes, field in gates:
+        if gate is None:
+            continue
+        if key not in info:
+            raise ConfigError(f"loop.{field}: the estimate has no info[{key!r}] ({type(estimate).__name__} "
+                              f"with info keys {sorted(info)}); use an estimator that reports it, e.g. "
+                              "vggt_omega with `symmetric: true`, or unset the gate")
+        ok = ok and bool(passes(float(info[key]), gate))
+    return ok
+
+
 def servo(
     robot: Robot,
     estimator: Estimator,
@@ -65,6 +89,7 @@ def servo(
     records: list[StepRecord] = []
     t_start = robot.time()
     failures = 0
+    streak = 0  # consecutive ticks that count toward convergence (loop.converge_ticks)
     k = 0
     while True:
         tick_start = time.perf_counter()
@@ -99,7 +124,10 @@ def servo(
             n = getattr(estimate, "s", None)
             record.n_features = None if n is None else int(len(n))
 
-        if record.ok and se3.translation_norm(T_e_e0) < max_t and se3.angle(T_e_e0) < max_R:
+        below = record.ok and se3.translation_norm(T_e_e0) < max_t and se3.angle(T_e_e0) < max_R
+        counts = record.ok and guard_passes(loop, estimate)  # checked on every estimate: a missing key fails fast
+        streak = streak + 1 if below and counts else 0
+        if streak >= loop.converge_ticks:
             record.tick_ms = (time.perf_counter() - tick_start) * 1000.0
             records.append(record)
             _notify(observers, record, frame, estimate)

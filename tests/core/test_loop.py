@@ -124,3 +124,113 @@ def test_hand_eye_mount_error_is_compensated(registry):
                  trial={"seed": 11})
     assert result.converged, result.reason
     assert result.e_t_mm < 0.3 and result.e_R_deg < 0.3
+
+
+# ---------------------------------------------------------------- premature-convergence guard (docs/loop.md)
+class _Stalling:
+    """Wraps the oracle: on the ticks in ``stall`` it reports "already there" (identity), like a model that
+    predicts a tiny increment far from the goal; ``info(k, stalled)`` gives each estimate's info dict."""
+
+    def __init__(self, inner, stall=(), info=None):
+        self.inner, self.stall, self.info, self.k = inner, set(stall), info, -1
+
+    def set_reference(self, frame):
+        self.inner.set_reference(frame)
+
+    def estimate(self, frame):
+        from vgmvs.types import RelativePose
+
+        self.k += 1
+        est = self.inner.estimate(frame)
+        stalled = self.k in self.stall
+        T = np.eye(4) if stalled else est.T_c_c0
+        return RelativePose(T, metric=True, info={} if self.info is None else self.info(self.k, stalled))
+
+    def close(self):
+        self.inner.close()
+
+
+def run_stalling(registry, stall=(), info=None, **sections):
+    sections.setdefault("trial", {"perturbation": "large", "seed": 2})
+    cfg = make_cfg(**sections)
+    parts = build_components(cfg, registry)
+    parts.estimator = _Stalling(parts.estimator, stall, info)
+    try:
+        return run_trial(cfg, parts)
+    finally:
+        parts.close()
+
+
+def test_guard_defaults_are_the_paper_rule(registry):
+    """Defaults: one tick below tau converges, no gate; spelling the defaults out changes nothing."""
+    from vgmvs.config import LoopConfig
+
+    d = LoopConfig()
+    assert (d.converge_ticks, d.max_disagreement_mm, d.max_disagreement_deg, d.min_confidence) == (1, None, None, None)
+    plain = run(registry, trial={"seed": 2})
+    explicit = run(registry, trial={"seed": 2}, loop={"converge_ticks": 1})
+    assert plain.converged and explicit.converged
+    assert plain.iterations == explicit.iterations
+    np.testing.assert_array_equal(plain.T_w_e_final, explicit.T_w_e_final)
+
+
+def test_paper_rule_stops_at_a_stalled_tick_and_converge_ticks_does_not(registry):
+    """A single tiny increment far from the goal ends the paper's loop there ("converged" 10+ mm away);
+    converge_ticks: 3 servos on to the real goal. Two stalls in a row fool converge_ticks: 2, not 3."""
+    paper = run_stalling(registry, stall=[2])
+    assert paper.converged and paper.iterations == 3
+    assert paper.e_t_mm > 10.0  # premature: far from the target
+    guarded = run_stalling(registry, stall=[2], loop={"converge_ticks": 3})
+    assert guarded.converged, guarded.reason
+    assert guarded.e_t_mm < 0.3 and guarded.e_R_deg < 0.3
+    assert guarded.iterations > paper.iterations + 2
+    assert run_stalling(registry, stall=[2, 3], loop={"converge_ticks": 2}).e_t_mm > 10.0
+    assert run_stalling(registry, stall=[2, 3], loop={"converge_ticks": 3}).e_t_mm < 0.3
+
+
+def test_converge_ticks_costs_k_minus_1_ticks_at_the_goal(registry):
+    """With an exact estimator the guard only adds the K-1 confirming ticks."""
+    base = run(registry, trial={"seed": 7})
+    k3 = run(registry, trial={"seed": 7}, loop={"converge_ticks": 3})
+    assert base.converged and k3.converged
+    assert k3.iterations == base.iterations + 2
+    assert k3.e_t_mm <= base.e_t_mm + 1e-9
+
+
+def _sym_info(bad):
+    """Symmetric-inference info: the stalled tick's two frame orders disagree (2 mm, 3 deg, confidence 0.1)."""
+    def info(k, stalled):
+        if stalled:
+            return {"sym_dt": 0.002, "sym_dR_deg": 3.0, "confidence": 0.1, **bad}
+        return {"sym_dt": 0.0001, "sym_dR_deg": 0.05, "confidence": 0.9}
+    return info
+
+
+@pytest.mark.parametrize("gate", [{"max_disagreement_mm": 1.0}, {"max_disagreement_deg": 1.0},
+                                  {"min_confidence": 0.5}])
+def test_confidence_gates_reject_a_disagreeing_stall(registry, gate):
+    """A stalled tick whose two frame orders disagree does not count; agreeing ticks near the goal do."""
+    # each gate sees only its own field fail: the other two values of the stalled tick pass
+    fail_only = {"max_disagreement_mm": {"sym_dR_deg": 0.05, "confidence": 0.9},
+                 "max_disagreement_deg": {"sym_dt": 0.0001, "confidence": 0.9},
+                 "min_confidence": {"sym_dt": 0.0001, "sym_dR_deg": 0.05}}[next(iter(gate))]
+    info = _sym_info(fail_only)
+    assert run_stalling(registry, stall=[2], info=info).e_t_mm > 10.0  # gate off: the paper rule stops
+    gated = run_stalling(registry, stall=[2], info=info, loop=gate)
+    assert gated.converged and gated.e_t_mm < 0.3
+
+
+def test_gate_in_metres_after_the_adapter(registry):
+    """max_disagreement_mm reads info["sym_dt"] as metres: 0.5 mm passes a 1 mm gate, 2 mm does not."""
+    ok = run_stalling(registry, info=lambda k, s: {"sym_dt": 0.0005}, loop={"max_disagreement_mm": 1.0})
+    assert ok.converged
+    never = run_stalling(registry, info=lambda k, s: {"sym_dt": 0.002},
+                         loop={"max_disagreement_mm": 1.0, "timeout_s": 2.0})
+    assert never.reason == "timeout" and never.e_t_mm < 0.3  # at the goal, but never confident enough
+
+
+def test_gate_without_the_info_key_is_a_config_error(registry):
+    from vgmvs.config import ConfigError
+
+    with pytest.raises(ConfigError, match="min_confidence.*symmetric"):
+        run(registry, loop={"min_confidence": 0.5})
