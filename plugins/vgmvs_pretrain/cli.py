@@ -92,6 +92,59 @@ def cmd_eval(args) -> int:
     return 0
 
 
+def _stand_in_data(cfg, data_dir: Path, workers: int) -> dict:
+    from vgmvs_pretrain.scene_data import generate
+
+    train = generate(cfg.data, data_dir / "train", workers)
+    val_cfg = cfg.data.model_copy(update={"seed": cfg.data.seed + VAL_SEED_OFFSET,
+                                          "shards_per_task": cfg.val_shards_per_task})
+    val = generate(val_cfg, data_dir / "val", workers)
+    return {"train": train, "val": val}
+
+
+def cmd_scene_data(args) -> int:
+    from vgmvs_pretrain.config import load_stand_in_config
+
+    cfg = load_stand_in_config(args.config, args.overrides)
+    report = _stand_in_data(cfg, Path(args.out) / "data", args.workers)
+    for split, r in report.items():
+        print(f"{split}: {r['views_rendered']} views rendered in {r['seconds']:.0f} s ({r['views_per_s']:.1f}/s)")
+    return 0
+
+
+def cmd_scene_train(args) -> int:
+    from vgmvs_pretrain.config import load_stand_in_config
+    from vgmvs_pretrain.scene_train import train
+
+    cfg = load_stand_in_config(args.config, args.overrides)
+    out = Path(args.out)
+    _stand_in_data(cfg, out / "data", args.workers)
+    summary = train(cfg, out / "data", out)
+    print(json.dumps(summary["held_out"], indent=2))
+    print(f"weights: {out / 'model.safetensors'}")
+    return 0
+
+
+def cmd_scene_eval(args) -> int:
+    import torch
+    from vgmvs_vggt import load_checkpoint
+
+    from vgmvs_pretrain.config import load_stand_in_config
+    from vgmvs_pretrain.scene_train import TaskViews, evaluate
+
+    cfg = load_stand_in_config(args.config, args.overrides)
+    data_dir = Path(args.out) / "data"
+    _stand_in_data(cfg, data_dir, args.workers)
+    val = [TaskViews(data_dir / "val" / name, cfg.val_shards_per_task, cfg.train.points) for name in cfg.data.tasks]
+    if cfg.train.threads:
+        torch.set_num_threads(cfg.train.threads)
+    model = load_checkpoint(args.weights)
+    result = {"plain": evaluate(torch, model, val, cfg.train.eval_views),
+              "symmetric": evaluate(torch, model, val, cfg.train.eval_views, symmetric=True)}
+    print(json.dumps(result, indent=2))
+    return 0
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser("pretrain", help="pre-train a small VGGT-Ω on random PyBullet scenes")
     sub = p.add_subparsers(dest="pretrain_command", required=True)
@@ -114,3 +167,17 @@ def register(subparsers) -> None:
     q.add_argument("--weights", required=True, help="model .safetensors")
     q.add_argument("--data", required=True, help="folder for the held-out shards (rendered if missing)")
     q.set_defaults(func=cmd_eval)
+    # the task-scene stand-in (configs/pretrain/vggt_omega_small_scenes.yaml)
+    q = sub.add_parser("scene-data", help="render the task-scene views (free-camera rig; seeded, resumable)")
+    common(q)
+    q.add_argument("--out", required=True, help="run folder; views go to OUT/data/{train,val}/<task>/")
+    q.set_defaults(func=cmd_scene_data)
+    q = sub.add_parser("scene-train", help="render missing views, then train the stand-in (resumable) into --out")
+    common(q)
+    q.add_argument("--out", required=True, help="run folder: data/, checkpoint.pt, model.safetensors, logs")
+    q.set_defaults(func=cmd_scene_train)
+    q = sub.add_parser("scene-eval", help="held-out error per magnitude bin of a weights file (plain, symmetric)")
+    common(q)
+    q.add_argument("--weights", required=True, help="model .safetensors")
+    q.add_argument("--out", required=True, help="run folder whose data/val views are used (rendered if missing)")
+    q.set_defaults(func=cmd_scene_eval)

@@ -73,3 +73,66 @@ def load_pretrain_config(path: str | Path | None, overrides: list[str] | None = 
 
 def dump(cfg: PretrainConfig) -> str:
     return yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False)
+
+
+# ---------------------------------------------------------------------------------------------- task scenes
+class SceneDataConfig(_Strict):
+    """Views around each task scene's reference, rendered by the free-camera rig (``scene_data.py``)."""
+
+    tasks: dict[str, str] = {"ram_insertion": "configs/ram_insertion_oracle.yaml"}  # task -> run config (scene, robot)
+    seed: int = 0
+    shards_per_task: int = Field(24, ge=1)
+    views_per_shard: int = Field(500, ge=1)
+    model_hw: tuple[int, int] = (128, 160)  # the estimator's input for the 240x320 camera (long_side 160)
+    p_approach: float = Field(0.35, ge=0, le=1)  # share of approach views (the rest: local 6-DoF offsets)
+    t_local_m: tuple[float, float] = (0.0002, 0.06)  # local translation magnitude, log-uniform
+    r_local_deg: tuple[float, float] = (0.02, 10.0)  # local rotation angle, log-uniform
+    forward_limit_m: float = Field(0.02, ge=0)  # local offsets beyond this toward the scene are flipped back
+    t_approach_m: tuple[float, float] = (0.02, 0.32)  # approach distance, log-uniform (large starts: 15-30 cm)
+    r_approach_deg: tuple[float, float] = (0.1, 32.0)  # rotation after look-at, log-uniform (large: 15-30 deg)
+    min_camera_height_m: float = 0.0  # views with the camera below this world z are redrawn
+
+
+class StandInTrainConfig(_Strict):
+    """Training of the task-scene stand-in (``scene_train.py``): all parameters, relative point loss."""
+
+    init: str | None = "models/vggt_omega_small_sim/model.safetensors"  # start weights (None: random init)
+    preset: str = "vggt_omega_small"
+    seed: int = 0
+    batch_size: int = Field(24, ge=1)
+    lr: float = Field(3e-4, gt=0)
+    weight_decay: float = Field(0.01, ge=0)
+    warmup_steps: int = Field(100, ge=0)
+    time_budget_min: float = Field(60.0, gt=0)  # cosine schedule and ε annealing run over this much wall time
+    grad_clip: float = Field(1.0, gt=0)
+    p_identity: float = Field(0.05, ge=0, le=1)  # current = reference, label identity
+    p_swap: float = Field(0.5, ge=0, le=1)  # current first: trains f(I, I0) for symmetric inference
+    eps_point_mm: tuple[float, float] = (20.0, 0.3)  # ε of the point term, annealed log-linearly start -> end
+    eps_rot_deg: tuple[float, float] = (3.0, 0.3)  # ε of the rotation term
+    anneal_fraction: float = Field(0.7, gt=0, le=1)  # share of the budget over which ε anneals
+    rot_weight: float = Field(0.5, ge=0)
+    qnorm_weight: float = Field(0.1, ge=0)
+    points: int = Field(256, ge=1)  # reference scene points in the point term
+    p_occluder: float = Field(0.2, ge=0, le=1)  # random flat boxes pasted into the current image
+    checkpoint_minutes: float = Field(3.0, gt=0)
+    eval_minutes: float = Field(6.0, gt=0)
+    eval_views: int = Field(1000, ge=1)
+    threads: int | None = Field(2, ge=1)
+
+
+class StandInConfig(_Strict):
+    data: SceneDataConfig = SceneDataConfig()
+    val_shards_per_task: int = Field(2, ge=1)  # held-out views: the same sampler with seed + 1_000_003
+    train: StandInTrainConfig = StandInTrainConfig()
+
+
+def load_stand_in_config(path: str | Path | None, overrides: list[str] | None = None) -> StandInConfig:
+    from pydantic import ValidationError
+
+    from vgmvs.config import apply_overrides, load_yaml
+
+    data = apply_overrides(load_yaml(path) if path is not None else {}, overrides or [])
+    try:
+        return StandInConfig.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(format_validation_error(str(path or "<defaults>"), "", err)) from None

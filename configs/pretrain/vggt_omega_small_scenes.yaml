@@ -1,0 +1,26 @@
+# The task-scene stand-in for VGGT-Ω pre-training (issue 13; models/vggt_omega_small_scenes/MODEL_CARD.md):
+#   vgmvs pretrain scene-train configs/pretrain/vggt_omega_small_scenes.yaml --out runs/standin
+# Rerunning the same command resumes both the rendering and the training.
+data:
+  tasks:
+    ram_insertion: configs/ram_insertion_oracle.yaml  # the scene and robot (camera, tool) of the task
+  seed: 0
+  shards_per_task: 24
+  views_per_shard: 500
+  model_hw: [128, 160]
+  p_approach: 0.35
+  t_local_m: [0.0002, 0.06]
+  r_local_deg: [0.02, 10.0]
+  forward_limit_m: 0.02
+  t_approach_m: [0.02, 0.32]
+  r_approach_deg: [0.1, 32.0]
+val_shards_per_task: 2
+train:
+  init: models/vggt_omega_small_sim/model.safetensors
+  batch_size: 24
+  lr: 0.0003
+  time_budget_min: 60
+  eps_point_mm: [20.0, 0.3]
+  eps_rot_deg: [3.0, 0.3]
+  rot_weight: 0.5
+  threads: 2

@@ -1,0 +1,124 @@
+"""Task-scene pre-training data: the reference view and many offset views, rendered by the free-camera rig.
+
+Layout of ``OUT/<task>/``:
+
+* ``reference.npz`` — ``image`` (h, w, 3) uint8 at the model input, ``depth`` (h, w) m, ``tool_mask`` (h, w)
+  (pixels the tool touches), ``T_w_c0``, ``K`` (of the model input), ``scale`` (the reference's mean
+  visible-point distance: the label normalisation);
+* ``shard_000042.npz`` — ``images`` (V, h, w, 3) uint8, ``T_w_c`` (V, 4, 4).
+
+Shard k of a task depends only on (seed, task index, k), so generation is seeded, resumable (existing shards are
+skipped; a shard is written atomically) and more data is more shards. Images go through the estimator's own
+resize, so training sees exactly the pixels servoing sees.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from vgmvs_pretrain.datagen import mean_point_distance, resize_like_estimator
+from vgmvs_pretrain.offsets import sample_offset_view
+
+
+def shard_file(task_dir: Path, index: int) -> Path:
+    return task_dir / f"shard_{index:06d}.npz"
+
+
+def _atomic_savez(path: Path, **arrays) -> None:
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez_compressed(tmp, **arrays)
+    os.replace(tmp, path)
+
+
+def input_intrinsics(K: np.ndarray, src_hw: tuple[int, int], dst_hw: tuple[int, int]) -> np.ndarray:
+    """Intrinsics after the estimator's resize from src_hw to dst_hw (pixel centres kept, align_corners=False)."""
+    sy, sx = dst_hw[0] / src_hw[0], dst_hw[1] / src_hw[1]
+    K2 = K.copy()
+    K2[0, 0] *= sx
+    K2[1, 1] *= sy
+    K2[0, 2] = (K[0, 2] + 0.5) * sx - 0.5
+    K2[1, 2] = (K[1, 2] + 0.5) * sy - 0.5
+    return K2
+
+
+def write_reference(rig, task_dir: Path, model_hw: tuple[int, int]) -> None:
+    path = task_dir / "reference.npz"
+    if path.exists():
+        return
+    rgb, depth = rig.render(rig.T_w_c0)
+    import cv2
+
+    size = (model_hw[1], model_hw[0])
+    depth_in = cv2.resize(depth, size, interpolation=cv2.INTER_AREA)
+    tool_in = cv2.resize(rig.tool.mask.astype(np.float32), size, interpolation=cv2.INTER_AREA) > 0.01
+    K_in = input_intrinsics(rig.K, rgb.shape[:2], model_hw)
+    _atomic_savez(path, image=resize_like_estimator(rgb, model_hw), depth=depth_in, tool_mask=tool_in,
+                  T_w_c0=rig.T_w_c0, K=K_in, scale=mean_point_distance(depth, rig.K, rig.camera.config.far),
+                  look_at=rig.look_at)
+
+
+def generate_task_shards(task_index: int, run_config: str, cfg, task_dir: Path, shards: list[int],
+                         progress: bool = True) -> int:
+    """Render the listed shards of one task (skipping those on disk); return how many views were rendered."""
+    import torch
+    from tqdm import tqdm
+
+    from vgmvs_pretrain.scene_rig import TaskSceneRig
+
+    torch.set_num_threads(1)  # one process per core renders; the resize is tiny
+    todo = [k for k in shards if not shard_file(task_dir, k).exists()]
+    if not todo:
+        return 0
+    task_dir.mkdir(parents=True, exist_ok=True)
+    rig = TaskSceneRig(run_config)
+    try:
+        write_reference(rig, task_dir, tuple(cfg.model_hw))
+        bar = tqdm(total=len(todo) * cfg.views_per_shard, desc=f"{task_dir.name} views", unit="view",
+                   disable=not progress, smoothing=0.05)
+        for k in todo:
+            rng = np.random.default_rng([cfg.seed, task_index, k])
+            poses, images = [], []
+            while len(poses) < cfg.views_per_shard:
+                T_w_c = sample_offset_view(rig.T_w_c0, rig.look_at, rng, cfg)
+                if T_w_c[2, 3] < cfg.min_camera_height_m:
+                    continue  # below the table top: no robot goes there
+                rgb, _ = rig.render(T_w_c)
+                poses.append(T_w_c)
+                images.append(resize_like_estimator(rgb, tuple(cfg.model_hw)))
+                bar.update(1)
+            _atomic_savez(shard_file(task_dir, k), images=np.stack(images), T_w_c=np.stack(poses))
+        bar.close()
+    finally:
+        rig.close()
+    return len(todo) * cfg.views_per_shard
+
+
+def _job(args: tuple) -> int:
+    task_index, run_config, cfg_json, task_dir, shards, progress = args
+    from vgmvs_pretrain.config import SceneDataConfig
+
+    cfg = SceneDataConfig.model_validate_json(cfg_json)
+    return generate_task_shards(task_index, run_config, cfg, Path(task_dir), shards, progress)
+
+
+def generate(cfg, out: Path, workers: int = 2, progress: bool = True) -> dict:
+    """Every missing shard of every task, spread over ``workers`` processes; returns views and wall time."""
+    import multiprocessing as mp
+
+    t0 = time.perf_counter()
+    jobs = []
+    for i, (task, run_config) in enumerate(cfg.tasks.items()):
+        for w in range(workers):
+            shards = list(range(w, cfg.shards_per_task, workers))
+            jobs.append((i, run_config, cfg.model_dump_json(), str(out / task), shards, progress and w == 0))
+    if workers == 1:
+        views = sum(_job(j) for j in jobs)
+    else:
+        with mp.get_context("spawn").Pool(workers) as pool:
+            views = sum(pool.map(_job, jobs, chunksize=1))
+    seconds = time.perf_counter() - t0
+    return {"views_rendered": views, "seconds": seconds, "views_per_s": views / seconds if seconds > 0 else 0.0}

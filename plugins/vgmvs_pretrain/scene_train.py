@@ -1,0 +1,262 @@
+"""Training of the task-scene stand-in: (reference, offset view) pairs -> T_c_c0, scale-normalised.
+
+The label of a pair is ``T_c_c0 = inv(T_w_c) @ T_w_c0`` with the translation divided by the reference's scene
+scale (its mean visible-point distance, VGGT's normalisation), so the model is right only up to scale and the
+paper's adaptation (sim3 or the camera-head fine-tune) makes it metric. Pairs are fed reference-first as the
+estimator does, or current-first (``p_swap``; the label is then the inverse) so symmetric inference is trained.
+
+Checkpoints (model, optimiser, RNG, step, elapsed time) are written atomically every ``checkpoint_minutes``;
+rerunning the same command resumes. ``train_log.csv`` has the loss per step, ``eval_log.jsonl`` the held-out
+error per magnitude bin at every evaluation (the learning curve).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from vgmvs import se3
+from vgmvs_pretrain.scene_data import shard_file
+
+T_BINS_MM = (0.2, 1, 3, 10, 30, 100, 320)
+R_BINS_DEG = (0.02, 0.1, 0.5, 2, 6, 15, 33)
+
+
+class TaskViews:
+    """One task's reference and offset views in memory (uint8) with their labels."""
+
+    def __init__(self, task_dir: Path, shards: int, n_points: int, seed: int = 0) -> None:
+        missing = [shard_file(task_dir, k) for k in range(shards) if not shard_file(task_dir, k).exists()]
+        if missing or not (task_dir / "reference.npz").exists():
+            raise FileNotFoundError(f"{task_dir}: {len(missing)} of {shards} shards missing (or reference.npz); "
+                                    "render them with `vgmvs pretrain scene-data` and the same config")
+        with np.load(task_dir / "reference.npz") as z:
+            self.reference = z["image"]
+            self.T_w_c0 = z["T_w_c0"]
+            self.scale = float(z["scale"])
+            K, depth, tool = z["K"], z["depth"], z["tool_mask"]
+        images, poses = [], []
+        for k in range(shards):
+            with np.load(shard_file(task_dir, k)) as z:
+                images.append(z["images"])
+                poses.append(z["T_w_c"])
+        self.images = np.concatenate(images)
+        self.T_w_c = np.concatenate(poses)
+        T_c_c0 = np.linalg.inv(self.T_w_c) @ self.T_w_c0
+        self.R = T_c_c0[:, :3, :3].astype(np.float32)
+        self.t = (T_c_c0[:, :3, 3] / self.scale).astype(np.float32)
+        # the reference's scene points (not the tool's), scale-normalised, in the reference camera
+        v, u = np.nonzero(~tool)
+        pick = np.random.default_rng(seed).choice(len(v), size=min(n_points, len(v)), replace=False)
+        z = depth[v[pick], u[pick]]
+        pts = np.stack([(u[pick] - K[0, 2]) / K[0, 0] * z, (v[pick] - K[1, 2]) / K[1, 1] * z, z], axis=1)
+        self.points = (pts / self.scale).astype(np.float32)
+
+    def __len__(self) -> int:
+        return len(self.images)
+
+
+def paste_occluders(x, rng: np.random.Generator, p: float) -> None:
+    """In place: with probability p per sample, a flat-coloured box over 5-30 % of frame 1 (x: B, S, 3, h, w)."""
+    import torch
+
+    B, _, _, h, w = x.shape
+    for b in np.nonzero(rng.random(B) < p)[0]:
+        area = rng.uniform(0.05, 0.3) * h * w
+        aspect = math.exp(rng.uniform(-1.0, 1.0))
+        bh, bw = min(h, int(math.sqrt(area / aspect))), min(w, int(math.sqrt(area * aspect)))
+        y0, x0 = int(rng.integers(0, h - bh + 1)), int(rng.integers(0, w - bw + 1))
+        colour = torch.from_numpy(rng.uniform(0, 1, 3).astype(np.float32))[:, None, None]
+        x[b, 1, :, y0:y0 + bh, x0:x0 + bw] = colour
+
+
+def make_batch(tasks: list[TaskViews], rng: np.random.Generator, batch: int, p_identity: float, p_swap: float):
+    """(images B,2,h,w,3 uint8, swapped B bool, R B,3,3, t B,3, points B,P,3) — reference first unless swapped."""
+    which = rng.integers(0, len(tasks), batch)
+    imgs, R, t, pts = [], [], [], []
+    for k in which:
+        task = tasks[k]
+        if rng.random() < p_identity:
+            cur, Rk, tk = task.reference, np.eye(3, dtype=np.float32), np.zeros(3, np.float32)
+        else:
+            i = int(rng.integers(0, len(task)))
+            cur, Rk, tk = task.images[i], task.R[i], task.t[i]
+        imgs.append(np.stack([task.reference, cur]))
+        R.append(Rk)
+        t.append(tk)
+        pts.append(task.points)
+    swapped = rng.random(batch) < p_swap
+    imgs = np.stack(imgs)
+    imgs[swapped] = imgs[swapped][:, ::-1]
+    return imgs, swapped, np.stack(R), np.stack(t), np.stack(pts)
+
+
+def to_input(torch, imgs: np.ndarray):
+    return torch.from_numpy(np.ascontiguousarray(imgs)).permute(0, 1, 4, 2, 3).float() / 255.0
+
+
+def predict_T_c_c0(torch, model, reference: np.ndarray, currents: np.ndarray, symmetric: bool = False):
+    """(R [N, 3, 3], t [N, 3]) of T_c_c0 for current images [N, h, w, 3] against one reference (float64)."""
+    from vgmvs_pretrain.scene_loss import decode_T_c_c0
+
+    ref = np.broadcast_to(reference, currents.shape)
+    x = to_input(torch, np.stack([ref, currents], axis=1))
+    enc = model.predict_pose_enc(model.aggregate(x, pose_only=True))[:, 1]
+    R, t = decode_T_c_c0(enc, torch.zeros(len(enc), dtype=torch.bool))
+    R, t = R.double().numpy(), t.double().numpy()
+    if not symmetric:
+        return R, t
+    enc2 = model.predict_pose_enc(model.aggregate(x.flip(1), pose_only=True))[:, 1]
+    R2, t2 = decode_T_c_c0(enc2, torch.ones(len(enc2), dtype=torch.bool))
+    R2, t2 = R2.double().numpy(), t2.double().numpy()
+    out_R, out_t = np.empty_like(R), (t + t2) / 2
+    for n in range(len(R)):  # the rotation midpoint: R2 · exp(log(R2ᵀ R) / 2)
+        out_R[n] = R2[n] @ se3.rotvec_to_matrix(se3.matrix_to_rotvec(R2[n].T @ R[n]) / 2)
+    return out_R, out_t
+
+
+def evaluate(torch, model, val: list[TaskViews], limit: int, symmetric: bool = False) -> dict:
+    """Held-out errors per true-magnitude bin: relative translation / rotation error, medians (mm, deg)."""
+    model.eval()
+    rows, identity = [], []
+    with torch.inference_mode():
+        for task in val:
+            n = min(limit, len(task))
+            for i in range(0, n, 32):
+                R, t = predict_T_c_c0(torch, model, task.reference, task.images[i:i + 32], symmetric)
+                for j in range(len(R)):
+                    k = i + j
+                    t_true = task.t[k].astype(np.float64)
+                    rows.append((np.linalg.norm(t_true) * task.scale * 1e3,
+                                 np.linalg.norm(t[j] - t_true) * task.scale * 1e3,
+                                 math.degrees(se3.angle(task.R[k].astype(np.float64))),
+                                 math.degrees(se3.angle_between(R[j], task.R[k].astype(np.float64)))))
+            R0, t0 = predict_T_c_c0(torch, model, task.reference, task.reference[None], symmetric)
+            identity.append((np.linalg.norm(t0[0]) * task.scale * 1e3, math.degrees(se3.angle(R0[0]))))
+    model.train()
+    a = np.array(rows)
+    out: dict = {"views": len(a), "t_err_mm_median": float(np.median(a[:, 1])),
+                 "r_err_deg_median": float(np.median(a[:, 3])),
+                 "identity_t_mm": max(i[0] for i in identity), "identity_r_deg": max(i[1] for i in identity)}
+    for name, col, err, bins in (("t", 0, 1, T_BINS_MM), ("r", 2, 3, R_BINS_DEG)):
+        rel = []
+        for lo, hi in zip(bins[:-1], bins[1:]):
+            sel = (a[:, col] >= lo) & (a[:, col] < hi)
+            rel.append(float(np.median(a[sel, err] / a[sel, col])) if sel.any() else float("nan"))
+        out[f"{name}_rel_by_bin"] = rel
+    out["t_bins_mm"], out["r_bins_deg"] = list(T_BINS_MM), list(R_BINS_DEG)
+    return out
+
+
+def _anneal(pair: tuple[float, float], progress: float) -> float:
+    start, end = pair
+    return float(math.exp(math.log(start) + (math.log(end) - math.log(start)) * min(1.0, progress)))
+
+
+def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
+    """Train (or resume) into ``out_dir``; write ``model.safetensors``; return the final held-out summary."""
+    import torch
+    from safetensors.torch import save_file
+    from tqdm import tqdm
+    from vgmvs_vggt import build_model, init_random_weights, load_checkpoint, preset
+
+    from vgmvs_pretrain.scene_loss import stand_in_loss
+    from vgmvs_pretrain.train import photometric_jitter
+
+    tc = cfg.train
+    if tc.threads:
+        torch.set_num_threads(tc.threads)
+    torch.manual_seed(tc.seed)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tasks = [TaskViews(data_dir / "train" / name, cfg.data.shards_per_task, tc.points) for name in cfg.data.tasks]
+    val = [TaskViews(data_dir / "val" / name, cfg.val_shards_per_task, tc.points) for name in cfg.data.tasks]
+    if tc.init is not None:
+        model = load_checkpoint(tc.init, preset_name=tc.preset)
+    else:
+        model = init_random_weights(build_model(preset(tc.preset)), seed=tc.seed)
+    model.train()
+    opt = torch.optim.AdamW(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
+    rng = np.random.default_rng(tc.seed)
+    step, elapsed = 0, 0.0
+    ckpt = out_dir / "checkpoint.pt"
+    if ckpt.exists():
+        state = torch.load(ckpt, map_location="cpu", weights_only=False)
+        model.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        rng.bit_generator.state = state["rng"]
+        step, elapsed = state["step"], state["elapsed_s"]
+        print(f"resuming from {ckpt} at step {step} ({elapsed / 60:.1f} min trained)")
+
+    def save_checkpoint() -> None:
+        tmp = ckpt.with_suffix(".tmp")
+        torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "rng": rng.bit_generator.state,
+                    "step": step, "elapsed_s": elapsed}, tmp)
+        os.replace(tmp, ckpt)
+
+    def log_eval() -> dict:
+        result = {"step": step, "minutes": elapsed / 60.0, **evaluate(torch, model, val, tc.eval_views)}
+        with open(out_dir / "eval_log.jsonl", "a") as f:
+            f.write(json.dumps(result) + "\n")
+        return result
+
+    log_path = out_dir / "train_log.csv"
+    if not log_path.exists():
+        log_path.write_text("step,elapsed_s,lr,eps_point_mm,eps_rot_deg,loss,point,rot,qnorm\n")
+    budget = tc.time_budget_min * 60.0
+    scale = float(np.mean([t.scale for t in tasks]))
+    last_ckpt, last_eval = elapsed, elapsed
+    if step == 0:
+        log_eval()
+    bar = tqdm(total=round(budget), initial=round(elapsed), desc="stand-in", unit="s", disable=not progress)
+    while elapsed < budget:
+        t0 = time.perf_counter()
+        frac = elapsed / budget
+        lr = tc.lr * min(1.0, (step + 1) / max(1, tc.warmup_steps)) * 0.5 * (1 + math.cos(math.pi * frac))
+        eps_p = _anneal(tc.eps_point_mm, frac / tc.anneal_fraction)
+        eps_r = _anneal(tc.eps_rot_deg, frac / tc.anneal_fraction)
+        for group in opt.param_groups:
+            group["lr"] = lr
+        imgs, swapped, R, t, pts = make_batch(tasks, rng, tc.batch_size, tc.p_identity, tc.p_swap)
+        x = to_input(torch, imgs)
+        x = photometric_jitter(torch, x, rng)
+        paste_occluders(x, rng, tc.p_occluder)
+        enc = model.predict_pose_enc(model.aggregate(x, pose_only=True))[:, 1]
+        loss, terms = stand_in_loss(enc, torch.from_numpy(swapped), torch.from_numpy(R), torch.from_numpy(t),
+                                    torch.from_numpy(pts), eps_p / 1000.0 / scale, math.radians(eps_r),
+                                    tc.rot_weight, tc.qnorm_weight)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), tc.grad_clip)
+        opt.step()
+        step += 1
+        dt = time.perf_counter() - t0
+        elapsed += dt
+        bar.update(dt)
+        bar.set_postfix(loss=f"{loss.item():.3f}", step=step)
+        with open(log_path, "a") as f:
+            f.write(f"{step},{elapsed:.1f},{lr:.3e},{eps_p:.4f},{eps_r:.4f},{loss.item():.5f},"
+                    f"{terms['point'].item():.5f},{terms['rot'].item():.5f},{terms['qnorm'].item():.5f}\n")
+        if elapsed - last_ckpt >= tc.checkpoint_minutes * 60:
+            save_checkpoint()
+            last_ckpt = elapsed
+        if elapsed - last_eval >= tc.eval_minutes * 60:
+            r = log_eval()
+            bar.write(f"step {step} ({elapsed / 60:.1f} min): t rel by bin {np.round(r['t_rel_by_bin'], 2)}, "
+                      f"r rel by bin {np.round(r['r_rel_by_bin'], 2)}")
+            last_eval = elapsed
+    bar.close()
+    save_checkpoint()
+    final = log_eval()
+    final["symmetric"] = evaluate(torch, model, val, tc.eval_views, symmetric=True)
+    weights = out_dir / "model.safetensors"
+    save_file({k: v.contiguous() for k, v in model.state_dict().items()}, str(weights),
+              metadata={"preset": tc.preset, "variant": "vggt_omega", "steps": str(step)})
+    summary = {"steps": step, "train_minutes": elapsed / 60.0, "pairs_seen": step * tc.batch_size,
+               "train_views": sum(len(t) for t in tasks), "held_out": final, "weights": weights.name}
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
