@@ -310,3 +310,89 @@ def test_cli_bench_and_shipped_configs(tmp_path, capsys, registry):
     for path in shipped:  # every section validates against the registered components' config classes
         bench = load_bench_config(path)
         assert isinstance(bench, BenchConfig) and plan_trials(bench, registry, trials=1, source=str(path))
+
+
+# ---------------------------------------------------------------- the guard table (docs/loop.md)
+def _guard_dict(trials=1, **guard):
+    doc = _bench_dict(trials=trials)
+    doc["tasks"]["kin"]["methods"] = ["exact", "slow"]
+    doc["guard"] = {"loop": {"converge_ticks": 3}, **guard}
+    return doc
+
+
+def test_guard_block_plans_the_same_trials_again_with_the_guard(registry):
+    """Same seeds and start settings as the paper's trials, the guard's loop on top, distinct ids and files;
+    `guard.methods` restricts it, `guard.overrides` changes one method's guarded trials only."""
+    bias = {"exact": {"estimator": {"translation_bias_mm": [0, 0, 1]}}}
+    doc = _guard_dict(trials=2, methods=["exact"], overrides=bias)
+    plan = plan_trials(parse_bench_config(doc), registry)
+    paper = [t for t in plan if not t.guard]
+    guarded = {(t.setting, t.method, t.index): t for t in plan if t.guard}
+    assert len(paper) == 2 * 2 * 2 and len(guarded) == 2 * 2  # only `exact` is guarded
+    for t in paper:
+        if t.method != "exact":
+            continue
+        g = guarded[(t.setting, t.method, t.index)]
+        assert g.id == "guard/" + t.id and g.seed == t.seed and g.run["trial"] == t.run["trial"]
+        assert g.run["loop"] == {**t.run["loop"], "converge_ticks": 3}
+        assert g.run["estimator"] == {**t.run["estimator"], "translation_bias_mm": [0, 0, 1]}
+        assert "converge_ticks" not in t.run["loop"] and "translation_bias_mm" not in t.run["estimator"]
+        assert g.steps_relpath.startswith("trials_guard/") and t.steps_relpath.startswith("trials/")
+        assert not g.record
+    # without the block: the plan and its fingerprint are what they were before guards existed
+    import hashlib
+
+    from vgmvs.bench.config import fingerprint
+
+    plain = parse_bench_config(_bench_dict(trials=2))
+    plain_plan = plan_trials(plain, registry)
+    old_doc = {"bench": {k: v for k, v in plain.model_dump(mode="json").items() if k != "guard"},
+               "plan": [(t.id, t.run, t.record) for t in plain_plan]}
+    old = hashlib.sha256(json.dumps(old_doc, sort_keys=True).encode()).hexdigest()[:16]
+    assert fingerprint(plain, plain_plan) == old
+    assert not any(t.guard for t in plain_plan)
+
+
+def test_bad_guard_blocks_fail_clearly(registry):
+    with pytest.raises(ConfigError, match="guard.methods: unknown method 'nope'"):
+        parse_bench_config(_guard_dict(methods=["nope"]))
+    with pytest.raises(ConfigError, match=r"\(guard\).*loop.converge_tick"):
+        plan_trials(parse_bench_config(_guard_dict(loop={"converge_tick": 3})), registry)
+    with pytest.raises(ConfigError, match=r"\(guard\).*estimator.symmetric: unknown field"):
+        plan_trials(parse_bench_config(_guard_dict(overrides={"exact": {"estimator": {"symmetric": True}}})), registry)
+
+
+def test_guard_table_is_written_beside_table_one_and_resumes(tmp_path):
+    """table.md holds the paper's trials only; table_guard.md / .csv the guarded ones (exact oracle: K-1 = 2 more
+    ticks each). A bench interrupted among its guarded trials resumes to the same results."""
+    doc = _guard_dict(trials=1)
+    full = tmp_path / "full"
+    out = run_bench(parse_bench_config(doc), full)
+    res = json.loads((full / "results.json").read_text())
+    assert res["complete"] and len(res["trials"]) == 8 and len(res["cells"]) == 4 and len(res["guard_cells"]) == 4
+    trials = {t["id"]: t for t in res["trials"]}
+    for setting in ("small", "large"):
+        paper, guarded = trials[f"kin/{setting}/exact/0"], trials[f"guard/kin/{setting}/exact/0"]
+        assert paper["converged"] and guarded["converged"]
+        assert guarded["iterations"] == paper["iterations"] + 2
+        assert guarded["start"] == paper["start"]  # the same start pose
+        assert guarded["steps"].startswith("trials_guard/") and (full / guarded["steps"]).is_file()
+    cell = next(c for c in res["guard_cells"] if (c["setting"], c["method"]) == ("small", "exact"))
+    assert cell["iterations"] == trials["guard/kin/small/exact/0"]["iterations"]
+    table, guard_table = (full / "table.md").read_text(), (full / "table_guard.md").read_text()
+    assert "# test bench: with the premature-convergence guard" in guard_table and "converge_ticks: 3" in guard_table
+    assert "converge_ticks" not in table
+    assert len(list(csv.DictReader(open(full / "table_guard.csv")))) == 4
+    assert "table_guard.md" in (full / "README.md").read_text()
+    assert out.ran == 8
+
+    part = tmp_path / "part"  # as if killed after 5 trials: guarded and paper trials finished, both kinds left
+    part.mkdir()
+    (part / "bench.json").write_text((full / "bench.json").read_text())
+    lines = (full / LOG_NAME).read_text().splitlines()
+    assert sum(line.startswith('{"id": "guard/') for line in lines[:5]) == 2  # run order: (task, method) groups
+    (part / LOG_NAME).write_text("\n".join(lines[:5]) + "\n")
+    resumed = run_bench(parse_bench_config(doc), part, resume=True)
+    assert resumed.ran == 3
+    assert strip_timing(json.loads((part / "results.json").read_text())) == strip_timing(res)
+    assert (part / "table_guard.md").read_text().split("## Spread")[0] == guard_table.split("## Spread")[0]

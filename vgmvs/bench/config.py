@@ -8,6 +8,11 @@ the setting and the trial index only, so every method sees the same start poses 
 
 In a method's sections the string ``{task}`` is replaced by the task's name (for per-scene artifacts such as a
 fitted Sim(3) file); ``tasks.<t>.overrides.<method>`` deep-merges further run-config fields for one task.
+
+An optional ``guard`` block (beyond the paper) adds a second set of trials run with a premature-convergence
+guard (loop overrides such as ``converge_ticks``, docs/loop.md): the same trials, same seeds, ids prefixed
+``guard/``, steps under ``trials_guard/``; the report writes them as a second table (``table_guard.md`` / csv).
+Without the block the plan and its fingerprint are exactly what they were before the block existed.
 """
 
 from __future__ import annotations
@@ -92,6 +97,17 @@ class PlotSpec(_Strict):
     trial: int = Field(0, ge=0)  # trial index plotted for every method (the same start pose for all)
 
 
+class GuardSpec(_Strict):
+    """The second table's trials: every planned trial of ``methods`` again, with these run-config changes."""
+
+    label: str = "with the premature-convergence guard"  # the second table's title
+    loop: dict[str, Any] = Field(default_factory=dict)  # loop overrides applied last, e.g. {converge_ticks: 3}
+    methods: list[str] | None = None  # methods that get guarded trials (None: every method of each task)
+    # method -> run-config fields merged into its guarded trials only, e.g. {estimator: {symmetric: true}} for
+    # the confidence gates ("{task}" is replaced as in the methods)
+    overrides: dict[str, dict[str, Any]] = Field(default_factory=dict)
+
+
 class BenchConfig(_Strict):
     name: str = "bench"  # title of the table and README
     seed: int = 0  # base seed; trial seeds derive from it, the task, the setting and the trial index
@@ -105,6 +121,7 @@ class BenchConfig(_Strict):
     # is rebuilt per trial, so a trial cannot depend on the ones before it: exact resume), "all" (also the
     # scene and robot: faster, exact only for robots whose reset forgets the past), "none" (rebuild everything)
     reuse: Literal["perception", "all", "none"] = "perception"
+    guard: GuardSpec | None = None  # a second table with a premature-convergence guard (module docstring)
 
     @model_validator(mode="after")
     def _check_names(self) -> BenchConfig:
@@ -125,6 +142,12 @@ class BenchConfig(_Strict):
             problems.append(f"plot.task: unknown task {self.plot.task!r}; tasks: {', '.join(self.tasks)}")
         if not self.tasks:
             problems.append("tasks: at least one task is needed")
+        if self.guard is not None:
+            g = self.guard
+            for where, names in (("guard.methods", g.methods or []), ("guard.overrides", g.overrides)):
+                for m in names:
+                    if m not in self.methods:
+                        problems.append(f"{where}: unknown method {m!r}; defined methods: {', '.join(self.methods)}")
         if problems:
             raise ValueError("; ".join(problems))
         return self
@@ -159,6 +182,7 @@ class TrialSpec:
     seed: int
     run: dict[str, Any]  # RunConfig as a JSON-friendly dict
     record: bool = False  # record this trial with rerun
+    guard: bool = False  # a trial of the guard table (BenchConfig.guard), id "guard/..."
 
     @property
     def cache_key(self) -> tuple[str, str]:
@@ -166,7 +190,8 @@ class TrialSpec:
 
     @property
     def steps_relpath(self) -> str:
-        return f"trials/{self.task}/{self.setting}/{self.method}/{self.index:03d}/steps.csv"
+        root = "trials_guard" if self.guard else "trials"
+        return f"{root}/{self.task}/{self.setting}/{self.method}/{self.index:03d}/steps.csv"
 
 
 def trial_seed(base_seed: int, task: str, setting: str, index: int) -> int:
@@ -232,35 +257,43 @@ def plan_trials(bench: BenchConfig, registry: Registry, *, trials: int | None = 
     if problems:
         raise ConfigError("\n".join(problems))
     plot_task, plot_setting = bench.plot_cell()
+    guard = bench.guard
     out: list[TrialSpec] = []
     for tname in _select(list(bench.tasks), tasks):
         task = bench.tasks[tname]
         for mname in _select(task.methods, methods):
             base = cell_run_config(bench, tname, mname)
-            where = f"{source}: tasks.{tname} x methods.{mname}"
-            try:
-                cfg = RunConfig.model_validate(base)
-            except ValidationError as err:
-                problems.append(_format_validation_error(where, "", err))
-                continue
-            try:
-                resolved = resolve_run_config(cfg, registry, where)
-            except ConfigError as exc:
-                problems.append(str(exc))
-                continue
-            est_fields = resolved["estimator"].entry.config_cls.model_fields
-            reseed = bench.methods[mname].reseed_estimator and "seed" in est_fields
-            for sname in _select(task.settings, settings):
-                spec = bench.settings[sname]
-                n = trials if trials is not None else spec.trials
-                for i in range(n):
-                    seed = trial_seed(bench.seed, tname, sname, i)
-                    run = copy.deepcopy(base)
-                    run["trial"] = {"perturbation": spec.perturbation, "seed": seed, "setting": spec.disturbance}
-                    if reseed:
-                        run["estimator"]["seed"] = seed
-                    record = bench.record_trial and (tname, sname, i) == (plot_task, plot_setting, bench.plot.trial)
-                    out.append(TrialSpec(f"{tname}/{sname}/{mname}/{i}", tname, sname, mname, i, seed, run, record))
+            variants = [(False, base)]
+            if guard is not None and (guard.methods is None or mname in guard.methods):
+                guarded = deep_merge(base, {"loop": guard.loop})
+                variants.append((True, deep_merge(guarded, _substitute(guard.overrides.get(mname, {}), tname))))
+            for is_guard, run_base in variants:
+                where = f"{source}: tasks.{tname} x methods.{mname}" + (" (guard)" if is_guard else "")
+                try:
+                    cfg = RunConfig.model_validate(run_base)
+                except ValidationError as err:
+                    problems.append(_format_validation_error(where, "", err))
+                    continue
+                try:
+                    resolved = resolve_run_config(cfg, registry, where)
+                except ConfigError as exc:
+                    problems.append(str(exc))
+                    continue
+                est_fields = resolved["estimator"].entry.config_cls.model_fields
+                reseed = bench.methods[mname].reseed_estimator and "seed" in est_fields
+                for sname in _select(task.settings, settings):
+                    spec = bench.settings[sname]
+                    n = trials if trials is not None else spec.trials
+                    for i in range(n):
+                        seed = trial_seed(bench.seed, tname, sname, i)  # the same with and without the guard
+                        run = copy.deepcopy(run_base)
+                        run["trial"] = {"perturbation": spec.perturbation, "seed": seed, "setting": spec.disturbance}
+                        if reseed:
+                            run["estimator"]["seed"] = seed
+                        record = (not is_guard and bench.record_trial
+                                  and (tname, sname, i) == (plot_task, plot_setting, bench.plot.trial))
+                        tid = ("guard/" if is_guard else "") + f"{tname}/{sname}/{mname}/{i}"
+                        out.append(TrialSpec(tid, tname, sname, mname, i, seed, run, record, guard=is_guard))
     if problems:
         raise ConfigError("\n".join(problems))
     # table order is task, setting, method; run order groups (task, method) so components are reused
@@ -268,17 +301,19 @@ def plan_trials(bench: BenchConfig, registry: Registry, *, trials: int | None = 
 
 
 def table_order(plan: list[TrialSpec], bench: BenchConfig) -> list[TrialSpec]:
-    def key(t: TrialSpec) -> tuple[int, int, int, int]:
+    def key(t: TrialSpec) -> tuple[int, int, int, int, int]:
         task = bench.tasks[t.task]
-        return (list(bench.tasks).index(t.task), task.settings.index(t.setting), task.methods.index(t.method),
-                t.index)
+        return (int(t.guard), list(bench.tasks).index(t.task), task.settings.index(t.setting),
+                task.methods.index(t.method), t.index)
 
     return sorted(plan, key=key)
 
 
 def fingerprint(bench: BenchConfig, plan: list[TrialSpec]) -> str:
     """A hash of everything that decides the trials' outcomes: the bench config and the expanded plan."""
-    doc = {"bench": bench.model_dump(mode="json"), "plan": [(t.id, t.run, t.record) for t in plan]}
+    # without a guard block the document is the one from before the block existed (running benches resume)
+    dump = bench.model_dump(mode="json", exclude={"guard"} if bench.guard is None else None)
+    doc = {"bench": dump, "plan": [(t.id, t.run, t.record) for t in plan]}
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
 

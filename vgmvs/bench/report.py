@@ -1,4 +1,5 @@
-"""What a bench leaves in DIR besides the trial log: results.json, table.md, table.csv and README.md.
+"""What a bench leaves in DIR besides the trial log: results.json, table.md, table.csv and README.md (and, with
+a ``guard`` block, table_guard.md / table_guard.csv from the guarded trials).
 
 Everything in results.json except the ``timing`` entries is a function of the config alone, so an interrupted
 and resumed bench writes the same file as an uninterrupted one (``strip_timing`` removes what may differ).
@@ -68,8 +69,11 @@ COLUMNS = [("conv_rate", "Conv. (%) ↑"), ("e_t_mm", "e_t (mm) ↓"), ("e_R_deg
            ("success_rate", "Success (%) ↑")]
 
 
-def table_markdown(bench: BenchConfig, cells: list[dict[str, Any]]) -> str:
-    """Table I's layout: task, evaluation type and setting are written once per group; best per setting bold."""
+def table_markdown(bench: BenchConfig, cells: list[dict[str, Any]], guard: bool = False) -> str:
+    """Table I's layout: task, evaluation type and setting are written once per group; best per setting bold.
+
+    ``guard``: the title and a line say that these trials ran with the bench's guard (its loop overrides).
+    """
     head = ["Task", "Eval. type", "Setting", "Method", *(name for _, name in COLUMNS)]
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] * 4 + ["---:"] * len(COLUMNS)) + "|"]
     prev: tuple[str, str, str] = ("", "", "")
@@ -81,6 +85,13 @@ def table_markdown(bench: BenchConfig, cells: list[dict[str, Any]]) -> str:
         vals = [_fmt(c[k], BEST_RULES[k][1], c["best"].get(k, False)) for k, _ in COLUMNS]
         lines.append("| " + " | ".join([task, ev, st, c["method_label"], *vals]) + " |")
     out = [f"# {bench.name}", "", *lines, ""]
+    if guard and bench.guard is not None:
+        g = bench.guard
+        what = ", ".join(f"{k}: {v}" for k, v in g.loop.items()) or "no loop changes"
+        extra = "".join(f"; `{m}`: {json.dumps(o, sort_keys=True)}" for m, o in g.overrides.items())
+        out = [f"# {bench.name}: {g.label}", "",
+               f"The trials of `table.md` (same seeds and start poses), run with the loop overrides {what}{extra} "
+               "(beyond the paper; docs/loop.md).", "", *lines, ""]
     counts = sorted({(c["trials"]) for c in cells})
     out.append(f"Trials per cell: {', '.join(map(str, counts))}. Conv. and Success are over all trials; e_t, e_R and "
                "Iter. are means over converged trials (paper Sec. IV-D). `--` : not measured (no converged trial, or "
@@ -166,6 +177,8 @@ def readme(bench: BenchConfig, cells: list[dict[str, Any]], *, command: str, wal
         for name, err in registry_report.failed:
             lines.append(f"- plugin failed to load: {name}: {err}")
     lines += ["", "## Files", "", "- `table.md`, `table.csv`: the table (Table I layout) and every metric per cell",
+              *(["- `table_guard.md`, `table_guard.csv`: the same trials with the premature-convergence guard "
+                 f"({bench.guard.label}); steps under `trials_guard/`"] if bench.guard is not None else []),
               "- `results.json`: every trial (seed, start pose, reason, metrics, path of its steps.csv) and every cell",
               "- `trials.jsonl`: the trial log the bench resumes from; `bench.json`: its config and fingerprint",
               "- `trials/<task>/<setting>/<method>/<index>/steps.csv`: per-step records"]
@@ -204,11 +217,19 @@ def add_time_per_trial(cells: list[dict[str, Any]], plan: list[TrialSpec], recor
 
 def write_outputs(out_dir: Path, bench: BenchConfig, plan: list[TrialSpec], records: dict[str, dict[str, Any]],
                   fp: str) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """results.json, table.md, table.csv; returns (cells, results document)."""
-    cells = aggregate(bench, plan, records)
-    add_time_per_trial(cells, plan, records, bench)
+    """results.json, table.md, table.csv (and table_guard.md / .csv); returns (cells, results document)."""
+    paper = [t for t in plan if not t.guard]
+    cells = aggregate(bench, paper, records)
+    add_time_per_trial(cells, paper, records, bench)
     doc = results_doc(bench, plan, records, cells, fp)
+    guarded = [t for t in plan if t.guard]
+    if guarded:
+        doc["guard_cells"] = aggregate(bench, guarded, records)
+        add_time_per_trial(doc["guard_cells"], guarded, records, bench)
     (out_dir / "results.json").write_text(json.dumps(doc, indent=1) + "\n")
     (out_dir / "table.md").write_text(table_markdown(bench, cells))
     write_table_csv(cells, out_dir / "table.csv")
+    if guarded:
+        (out_dir / "table_guard.md").write_text(table_markdown(bench, doc["guard_cells"], guard=True))
+        write_table_csv(doc["guard_cells"], out_dir / "table_guard.csv")
     return cells, doc
