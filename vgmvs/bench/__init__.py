@@ -52,11 +52,14 @@ def run_bench(config: BenchConfig | str | Path, out_dir: str | Path, *, trials: 
               workers: int = 1, resume: bool = False, tasks: list[str] | None = None,
               settings: list[str] | None = None, methods: list[str] | None = None,
               record_trial: bool | None = None, progress: bool = False, command: str | None = None,
-              publish: str | Path | None = None, report_only: bool = False) -> BenchOutcome:
+              publish: str | Path | None = None, report_only: bool = False, backend: str = "local",
+              address: str | None = None) -> BenchOutcome:
     """Run (or resume) a bench and write its outputs into ``out_dir``; see the module docstring.
 
     ``report_only`` (with ``resume``) writes the outputs from the trials finished so far and runs nothing
-    (inspect a bench that is still running, or was interrupted).
+    (inspect a bench that is still running, or was interrupted). ``backend``: ``local`` (``workers``
+    processes) or ``ray`` (one Ray task per trial; ``address`` of an existing cluster, or None for a local
+    one); the outputs are the same.
     """
     from vgmvs.bench import engine, plots, report
     from vgmvs.plugins import default_registry
@@ -75,7 +78,8 @@ def run_bench(config: BenchConfig | str | Path, out_dir: str | Path, *, trials: 
     todo = [] if report_only else [t for t in plan if t.id not in done]
     on_done, close = engine.progress_callback(len(plan), len(done)) if progress and todo else (None, lambda: None)
     try:
-        new = engine.run_plan(todo, out, workers=workers, reuse=bench.reuse, on_done=on_done)
+        new = engine.run_plan(todo, out, workers=workers, reuse=bench.reuse, on_done=on_done, backend=backend,
+                              address=address)
     finally:
         close()
     records = {**done, **{r["id"]: r for r in new}}

@@ -1,9 +1,15 @@
-"""Runs a bench plan: worker processes, a JSONL log of finished trials, resume.
+"""Runs a bench plan: local worker processes or Ray tasks, a JSONL log of finished trials, resume.
 
 ``DIR/trials.jsonl`` gets one line per finished trial as soon as it finishes (written by the parent only,
 flushed and fsynced), so a bench that is killed loses at most the trials in flight. ``DIR/bench.json`` holds the
 config and the plan's fingerprint; ``--resume`` refuses when they changed. Trials recorded with reason "error"
-(a component raised) are run again on resume.
+(a component raised, or a Ray worker was lost twice) are run again on resume. The log is the same whichever
+backend wrote it, so a bench started with one backend resumes with the other.
+
+Backends: ``local`` (in this process, or a spawn-context process pool) and ``ray`` (one Ray task per trial on a
+local or existing cluster, the optional extra ``vgmvs[ray]``). A Ray task runs the trial in a scratch folder on
+its node and returns its files with the record; this process writes them, so the nodes need no shared disk. A
+task whose worker or node is lost is submitted once more, then recorded with its error.
 """
 
 from __future__ import annotations
@@ -25,6 +31,11 @@ LOG_NAME = "trials.jsonl"
 STATE_NAME = "bench.json"
 # Test hook: the parent exits abruptly (like a kill) after writing this many new trial lines.
 ABORT_ENV = "VGMVS_BENCH_ABORT_AFTER"
+# Test hook (ray backend): comma list of trial ids whose worker process dies (os._exit) on the first attempt;
+# an id ending in "!" dies on every attempt.
+CRASH_ENV = "VGMVS_BENCH_CRASH_TRIALS"
+BACKENDS = ("local", "ray")
+RAY_INSTALL_HINT = 'pip install "vgmvs[ray]"'
 
 
 class BenchError(RuntimeError):
@@ -89,12 +100,19 @@ def _append(log, record: dict[str, Any]) -> None:
 
 
 def run_plan(todo: list[TrialSpec], out_dir: Path, *, workers: int = 1, reuse: str = "perception",
-             on_done: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
+             on_done: Callable[[dict[str, Any]], None] | None = None, backend: str = "local",
+             address: str | None = None) -> list[dict[str, Any]]:
     """Run ``todo`` (in order, grouped by (task, method)); append each record to the log as it finishes.
 
-    ``workers`` <= 1 runs in this process; more uses a spawn-context process pool.
+    ``backend="local"``: ``workers`` <= 1 runs in this process; more uses a spawn-context process pool.
+    ``backend="ray"``: one Ray task per trial (see ``_run_ray``); ``address`` is the cluster's (``auto``,
+    ``HOST:PORT``; None starts a local Ray unless one is initialised already), ``workers`` > 1 caps the trials
+    in flight.
     """
     from vgmvs.bench import worker
+
+    if backend not in BACKENDS:
+        raise ConfigError(f"--backend: unknown backend {backend!r}; available: {', '.join(BACKENDS)}")
 
     abort_after = int(os.environ.get(ABORT_ENV, "0") or 0)
     records: list[dict[str, Any]] = []
@@ -108,6 +126,9 @@ def run_plan(todo: list[TrialSpec], out_dir: Path, *, workers: int = 1, reuse: s
             if abort_after and len(records) >= abort_after:
                 os._exit(137)
 
+        if backend == "ray":
+            _run_ray(todo, out_dir, reuse, finish, address=address, max_in_flight=workers if workers > 1 else None)
+            return records
         if workers <= 1:
             try:
                 for spec in todo:
@@ -132,6 +153,101 @@ def run_plan(todo: list[TrialSpec], out_dir: Path, *, workers: int = 1, reuse: s
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
     return records
+
+
+def _write_files(out_dir: Path, files: dict[str, bytes]) -> None:
+    """A trial's files from a Ray task into the bench folder, each replaced atomically."""
+    root = out_dir.resolve()
+    for rel, data in files.items():
+        dest = (out_dir / rel).resolve()
+        if root not in dest.parents:
+            raise BenchError(f"a trial returned a file outside the bench folder: {rel!r}")
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        tmp = dest.with_name(dest.name + ".tmp")
+        tmp.write_bytes(data)
+        tmp.replace(dest)
+
+
+def _ray_trial(spec: TrialSpec, reuse: str, cwd: str, crash: bool) -> tuple[dict[str, Any], dict[str, bytes]]:
+    """The body of one Ray task (module level, so a worker imports it by name)."""
+    from vgmvs.bench import worker
+
+    if crash:  # test hook: the worker process dies the way a killed or OOM-killed one does
+        os._exit(1)
+    return worker.run_spec_detached(spec, reuse, cwd=cwd)
+
+
+def _crash_plan() -> dict[str, bool]:
+    """CRASH_ENV as {trial id: dies on every attempt}."""
+    plan = {}
+    for item in filter(None, (x.strip() for x in os.environ.get(CRASH_ENV, "").split(","))):
+        plan[item.rstrip("!")] = item.endswith("!")
+    return plan
+
+
+def _run_ray(todo: list[TrialSpec], out_dir: Path, reuse: str, finish: Callable[[dict[str, Any]], None], *,
+             address: str | None, max_in_flight: int | None) -> None:
+    """One Ray task per trial (1 CPU each), records handed to ``finish`` as they complete.
+
+    A task that fails in Ray (its worker process or node lost, the task could not be run) is submitted once
+    more; a second failure is recorded as reason "error" with Ray's error, never dropped. Trial errors inside
+    a component are already records (``run_spec`` does not raise) and are not retried here.
+    """
+    import time
+
+    try:
+        import ray
+        from ray.exceptions import RayError
+    except ImportError:
+        raise ConfigError(f"--backend ray needs ray, which is not installed: {RAY_INSTALL_HINT}") from None
+    from vgmvs.bench import worker
+
+    started = False
+    if not ray.is_initialized():
+        import logging
+
+        ray.init(address=address, logging_level=logging.WARNING, include_dashboard=False)
+        started = True
+    crash = _crash_plan()
+    task = ray.remote(num_cpus=1, max_retries=0)(_ray_trial)
+    cwd = os.getcwd()
+    queue = [(spec, 0) for spec in todo]
+    queue.reverse()  # pop() from the end keeps the plan order
+    pending: dict[Any, tuple[TrialSpec, int, float]] = {}
+
+    def submit() -> None:
+        while queue and (max_in_flight is None or len(pending) < max_in_flight):
+            spec, attempt = queue.pop()
+            dies = spec.id in crash and (attempt == 0 or crash[spec.id])
+            pending[task.remote(spec, reuse, cwd, dies)] = (spec, attempt, time.perf_counter())
+
+    try:
+        submit()
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            ref = ready[0]
+            spec, attempt, t0 = pending.pop(ref)
+            try:
+                record, files = ray.get(ref)
+            except RayError as exc:
+                if attempt == 0:
+                    queue.append((spec, 1))
+                    submit()
+                    continue
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+                record, files = worker.error_record(
+                    spec, f"{type(exc).__name__} (Ray, after 2 attempts): {first}", None,
+                    time.perf_counter() - t0, attempts=attempt + 1), {}
+            _write_files(out_dir, files)
+            finish(record)
+            submit()
+    except BaseException:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        raise
+    finally:
+        if started:
+            ray.shutdown()
 
 
 def progress_callback(total: int, already: int) -> tuple[Callable[[dict[str, Any]], None], Callable[[], None]]:

@@ -8,6 +8,10 @@ cannot depend on the trials the worker ran before it (a simulated arm's IK start
 The controller is always built fresh by the runner.
 An estimator whose config has a ``seed`` gets the trial seed and is rebuilt for that trial, so its noise does
 not depend on which trials the worker ran before (a resumed bench gives the same results).
+
+``run_spec`` writes a trial's files (``steps.csv``, a recording) under the bench folder itself;
+``run_spec_detached`` is for a worker whose disk is not the bench's (a Ray node): it runs the trial in a scratch
+folder and returns the files with the record, for the bench process to write.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ import hashlib
 import os
 import random
 import sys
+import tempfile
 import threading
 import time
 import traceback
@@ -145,15 +150,41 @@ def _record_observers(spec: TrialSpec, cfg: RunConfig, parts: Components,
         return [], None, f"{type(exc).__name__}: {exc}"
 
 
+def _base(spec: TrialSpec) -> dict[str, Any]:
+    return {"id": spec.id, "task": spec.task, "setting": spec.setting, "method": spec.method, "index": spec.index,
+            "seed": spec.seed, "perturbation": spec.run["trial"]["perturbation"],
+            "disturbance": spec.run["trial"]["setting"]}
+
+
+def error_record(spec: TrialSpec, error: str, traceback_text: str | None, wall_time_s: float,
+                 **extra: Any) -> dict[str, Any]:
+    """The record of a trial that did not run to its end (reason "error": a resumed bench runs it again)."""
+    return {**_base(spec), "reason": "error", "converged": False, "iterations": 0, "e_t_mm": None, "e_R_deg": None,
+            "success": None, "error": error, "traceback": traceback_text, **extra,
+            "timing": {"wall_time_s": wall_time_s, "steps": 0}}
+
+
+def run_spec_detached(spec: TrialSpec, reuse: str = "perception",
+                      cwd: str | None = None) -> tuple[dict[str, Any], dict[str, bytes]]:
+    """``run_spec`` in a scratch folder; returns the record and the files it wrote (path relative to the bench
+    folder -> bytes). ``cwd``: the bench process's working directory, where the config's relative paths
+    (checkpoints, artifacts) point; entered when this machine has it."""
+    if cwd and os.path.isdir(cwd) and os.getcwd() != cwd:
+        os.chdir(cwd)
+    with tempfile.TemporaryDirectory(prefix="vgmvs-trial-") as tmp:
+        record = run_spec(spec, tmp, reuse)
+        root = Path(tmp)
+        files = {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+    return record, files
+
+
 def run_spec(spec: TrialSpec, out_dir: str, reuse: str = "perception") -> dict[str, Any]:
     """Run one trial, write its steps.csv, return its JSON-friendly record (never raises for trial errors)."""
     from vgmvs.outputs import to_jsonable, write_steps_csv
 
     out = Path(out_dir)
     wall = time.perf_counter()
-    base = {"id": spec.id, "task": spec.task, "setting": spec.setting, "method": spec.method, "index": spec.index,
-            "seed": spec.seed, "perturbation": spec.run["trial"]["perturbation"],
-            "disturbance": spec.run["trial"]["setting"]}
+    base = _base(spec)
     seed_everything(spec.seed)
     try:
         cfg = RunConfig.model_validate(spec.run)
@@ -166,10 +197,8 @@ def run_spec(spec: TrialSpec, out_dir: str, reuse: str = "perception") -> dict[s
             close_cache()
     except Exception as exc:  # a crash in a component is recorded; a resumed bench runs the trial again
         close_cache()
-        return {**base, "reason": "error", "converged": False, "iterations": 0, "e_t_mm": None, "e_R_deg": None,
-                "success": None, "error": f"{type(exc).__name__}: {exc}",
-                "traceback": traceback.format_exc(limit=8),
-                "timing": {"wall_time_s": time.perf_counter() - wall, "steps": 0}}
+        return error_record(spec, f"{type(exc).__name__}: {exc}", traceback.format_exc(limit=8),
+                            time.perf_counter() - wall)
     steps_path = out / spec.steps_relpath
     steps_path.parent.mkdir(parents=True, exist_ok=True)
     tmp = steps_path.with_suffix(".csv.tmp")

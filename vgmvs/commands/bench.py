@@ -20,7 +20,13 @@ def register(subparsers) -> None:
     p.add_argument("config", help="bench config (YAML), e.g. configs/bench/table1.yaml")
     p.add_argument("--trials", type=int, default=None, metavar="N",
                    help="trials per cell for every setting (default: each setting's own count, paper: 100 / 20)")
-    p.add_argument("--workers", type=int, default=1, metavar="W", help="worker processes (default 1: in-process)")
+    p.add_argument("--workers", type=int, default=1, metavar="W",
+                   help="local: worker processes (default 1: in-process); ray: at most W trials in flight "
+                   "(default: as many as the cluster has CPUs)")
+    p.add_argument("--backend", default="local", choices=["local", "ray"],
+                   help="local processes, or one Ray task per trial (pip install \"vgmvs[ray]\"; same outputs)")
+    p.add_argument("--address", default=None, metavar="auto|HOST:PORT",
+                   help="ray: the cluster to join (`ray start --head` prints it); default: start a local Ray")
     p.add_argument("--out", default="runs/bench", help="output folder (default: runs/bench)")
     p.add_argument("--resume", action="store_true", help="continue the bench in --out, skipping finished trials")
     p.add_argument("--tasks", default=None, metavar="A,B", help="only these tasks")
@@ -47,6 +53,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.workers < 1:
         print(f"error: --workers must be >= 1 (got {args.workers})", file=sys.stderr)
         return 2
+    if args.address is not None and args.backend != "ray":
+        print("error: --address is the Ray cluster's: add --backend ray", file=sys.stderr)
+        return 2
     if args.report_only and not args.resume:
         print("error: --report-only reads an existing bench: add --resume (and the same options)", file=sys.stderr)
         return 2
@@ -67,7 +76,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     try:
         outcome = run_bench(args.config, args.out, trials=args.trials, workers=args.workers, resume=args.resume,
                             record_trial=True if args.record_trial else None, progress=not args.no_progress,
-                            command=command, publish=args.publish, report_only=args.report_only, **filters)
+                            command=command, publish=args.publish, report_only=args.report_only,
+                            backend=args.backend, address=args.address, **filters)
     except BenchError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
