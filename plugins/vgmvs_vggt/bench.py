@@ -1,5 +1,8 @@
 """Latency of one servo step (reference cached) and of an uncached pair, for a preset with random weights.
 
+``symmetric`` also times the step of ``symmetric: true`` (both frame orders), interleaved call by call with
+the plain step so both see the same machine load.
+
 Latency does not depend on the weights, so no checkpoint is needed. A "step" is exactly what the servo loop
 calls: ``estimator.estimate(frame)`` on a uint8 image of the given size (preprocessing included).
 """
@@ -44,6 +47,8 @@ def bench(
     dtype: str = "float32",
     autocast: str = "bf16",
     pair: bool = True,
+    long_side: int | None = None,
+    symmetric: bool = False,
 ) -> dict[str, Any]:
     """Run the benchmark; returns a JSON-friendly dict (see ``format_report``)."""
     import torch
@@ -57,9 +62,12 @@ def bench(
     variant = get_preset(preset).variant
     cls = VggtOmegaEstimator if variant == "vggt_omega" else VggtEstimator
     cfg = VggtOmegaConfig(
-        preset=preset, allow_random_weights=True, device=device, threads=threads, dtype=dtype, autocast=autocast
+        preset=preset, allow_random_weights=True, device=device, threads=threads, dtype=dtype, autocast=autocast,
+        long_side=long_side,
     )
     est = cls(cfg)
+    # symmetric: true, same (random) weights; its step is timed interleaved with the plain one (same load)
+    sym = cls(cfg.model_copy(update={"symmetric": True})) if symmetric else None
     rng = np.random.default_rng(0)
     K = np.array([[width, 0, width / 2], [0, width, height / 2], [0, 0, 1.0]])
     frames = [
@@ -80,11 +88,30 @@ def bench(
                 cpu.append((time.process_time() - c0) * 1000.0)
         return _stats(wall, cpu)
 
+    def timed_interleaved(fns) -> list[dict[str, float]]:
+        wall: list[list[float]] = [[] for _ in fns]
+        cpu: list[list[float]] = [[] for _ in fns]
+        for i in range(warmup + iters):
+            for j, fn in enumerate(fns):
+                sync()
+                t0, c0 = time.perf_counter(), time.process_time()
+                fn(i)
+                sync()
+                if i >= warmup:
+                    wall[j].append((time.perf_counter() - t0) * 1000.0)
+                    cpu[j].append((time.process_time() - c0) * 1000.0)
+        return [_stats(w, c) for w, c in zip(wall, cpu)]
+
     t0 = time.perf_counter()
     est.set_reference(frames[0])
     sync()
     ref_ms = (time.perf_counter() - t0) * 1000.0
-    c = timed(lambda i: est.estimate(frames[1 + i % 3]))
+    if sym is not None:
+        sym.set_reference(frames[0])
+        c, s = timed_interleaved([lambda i: est.estimate(frames[1 + i % 3]),
+                                  lambda i: sym.estimate(frames[1 + i % 3])])
+    else:
+        c, s = timed(lambda i: est.estimate(frames[1 + i % 3])), None
     u = timed(lambda i: est.estimate_pair(frames[0].rgb, frames[1 + i % 3].rgb)) if pair else None
     return {
         "preset": preset,
@@ -94,6 +121,8 @@ def bench(
         "parameters": sum(p.numel() for p in est.model.parameters()),
         "iters": iters,
         "step_cached": c,
+        "step_symmetric": s,
+        "symmetric_over_plain": s["median_ms"] / c["median_ms"] if s else None,
         "pair_uncached": u,
         "cached_over_uncached": c["median_ms"] / u["median_ms"] if u else None,
         "set_reference_ms": ref_ms,
@@ -115,6 +144,12 @@ def format_report(r: dict[str, Any]) -> str:
         f"  servo step, reference cached: median {c['median_ms']:.2f} ms  p90 {c['p90_ms']:.2f} ms "
         f"({1000.0 / c['median_ms']:.1f} Hz)  min {c['min_ms']:.2f}  cpu {c['cpu_median_ms']:.2f} ms",
     ]
+    s = r.get("step_symmetric")
+    if s is not None:
+        lines.append(
+            f"  servo step, symmetric:        median {s['median_ms']:.2f} ms  p90 {s['p90_ms']:.2f} ms "
+            f"({1000.0 / s['median_ms']:.1f} Hz)  min {s['min_ms']:.2f}  cpu {s['cpu_median_ms']:.2f} ms  "
+            f"(x{r['symmetric_over_plain']:.2f} the plain step, timed interleaved with it)")
     if u is not None:
         lines += [
             f"  uncached pair:                median {u['median_ms']:.2f} ms  p90 {u['p90_ms']:.2f} ms  "

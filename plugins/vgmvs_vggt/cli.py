@@ -37,6 +37,9 @@ def add_commands(subparsers) -> None:
     b.add_argument("--dtype", default="float32", choices=["float32", "bfloat16", "float16"])
     b.add_argument("--autocast", default="bf16", choices=["none", "bf16", "fp16"])
     b.add_argument("--no-pair", action="store_true", help="skip the uncached pair (halves the time of a big model)")
+    b.add_argument("--long-side", type=int, default=None, help="the estimator's long_side (resize before the model)")
+    b.add_argument("--symmetric", action="store_true",
+                   help="also time the symmetric step (symmetric: true), interleaved with the plain one")
     b.add_argument("--json", action="store_true", help="print JSON instead of text")
     b.set_defaults(func=cmd_bench)
 
@@ -166,6 +169,6 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     r = bench(preset=args.preset, height=args.height, width=args.width, iters=args.iters, warmup=args.warmup,
               device=args.device, threads=args.threads, dtype=args.dtype, autocast=args.autocast,
-              pair=not args.no_pair)
+              pair=not args.no_pair, long_side=args.long_side, symmetric=args.symmetric)
     print(json.dumps(r, indent=2) if args.json else format_report(r))
     return 0

@@ -38,3 +38,15 @@ def test_bench_prints_latencies(capsys):
     for key in ("step_cached", "pair_uncached"):
         assert r[key]["median_ms"] > 0 and r[key]["p90_ms"] >= r[key]["median_ms"]
     assert r["torch"] and r["threads"] >= 1
+
+
+def test_bench_symmetric_and_long_side(capsys):
+    """--symmetric times the symmetric step beside the plain one; --long-side resizes before the model."""
+    argv = ["vggt", "bench", "--preset", "vggt_omega_tiny", "--height", "48", "--width", "64", "--iters", "2",
+            "--warmup", "1", "--long-side", "32", "--symmetric", "--no-pair", "--json"]
+    assert _run(argv) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["model_hw"] == [32, 32]  # 48x64 at long side 32 -> 24x32 -> patch multiples
+    assert r["step_symmetric"]["median_ms"] > 0 and r["step_cached"]["median_ms"] > 0
+    assert r["symmetric_over_plain"] == r["step_symmetric"]["median_ms"] / r["step_cached"]["median_ms"]
+    assert _run(argv[:-1]) == 0 and "servo step, symmetric:" in capsys.readouterr().out
