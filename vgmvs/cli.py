@@ -17,13 +17,26 @@ from vgmvs.config import ConfigError
 
 
 def _add_run_args(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("config", help="run config (YAML)")
+    parser.add_argument("config", help="run config: a YAML file, or a bundled config by name "
+                        "(e.g. ram_insertion_oracle; `vgmvs configs list`)")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="override a config field, e.g. --set estimator.gain=0.5 (repeatable)")
 
 
+def load_run_config_arg(config: str, overrides: list[str]):
+    """(RunConfig, its file) for a CONFIG argument: a YAML file or a bundled config name. Relative input paths in
+    the component sections resolve from the config's folder, the current directory or the bundled data
+    (vgmvs.resources); a .safetensors file they name must be complete."""
+    from vgmvs.config import COMPONENT_SECTIONS, apply_overrides, load_yaml, parse_run_config
+    from vgmvs.resources import check_input_files, find_config, resolve_config_paths
+
+    path = find_config(config)
+    data = resolve_config_paths(apply_overrides(load_yaml(path), overrides), path.parent, COMPONENT_SECTIONS)
+    check_input_files(data, str(path), COMPONENT_SECTIONS)
+    return parse_run_config(data, str(path)), path
+
+
 def cmd_run(args: argparse.Namespace) -> int:
-    from vgmvs.config import load_run_config
     from vgmvs.outputs import write_result
     from vgmvs.runner import build_components, make_observers, run_trial
 
@@ -33,15 +46,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     if getattr(args, "rerun_live", None):  # quoted: YAML would read 1:20 as a base-60 number
         overrides.append("record.rerun_live=true" if args.rerun_live is True
                          else f"record.rerun_live='{args.rerun_live}'")
-    cfg = load_run_config(args.config, overrides)
+    cfg, path = load_run_config_arg(args.config, overrides)
     out = Path(args.out)
     if cfg.record.rerun and not Path(cfg.record.rerun).is_absolute():
         # a recording named in the config goes with the run's other outputs
         out.mkdir(parents=True, exist_ok=True)
         cfg.record.rerun = str(out / cfg.record.rerun)
-    parts = build_components(cfg, source=args.config)
+    parts = build_components(cfg, source=str(path))
     try:
-        result = run_trial(cfg, parts, make_observers(cfg, run_name=Path(args.config).stem, T_e_c=parts.robot.T_e_c))
+        result = run_trial(cfg, parts, make_observers(cfg, run_name=path.stem, T_e_c=parts.robot.T_e_c))
     finally:
         parts.close()
     write_result(result, cfg.model_dump(mode="json"), out, plot=cfg.record.plot)
@@ -64,14 +77,14 @@ def _print_result(result, out: Path, recording: str | None = None) -> None:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    from vgmvs.config import load_run_config, resolve_run_config
+    from vgmvs.config import resolve_run_config
     from vgmvs.plugins import default_registry
 
-    cfg = load_run_config(args.config, args.overrides)
-    resolved = resolve_run_config(cfg, default_registry(), args.config)
+    cfg, path = load_run_config_arg(args.config, args.overrides)
+    resolved = resolve_run_config(cfg, default_registry(), str(path))
     for kind, comp in resolved.items():
         print(f"{kind:10s} {comp.entry.name:20s} ({comp.entry.plugin})")
-    print(f"{args.config}: OK")
+    print(f"{path}: OK")
     return 0
 
 
@@ -143,22 +156,27 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def user_error(exc: BaseException, hint: str | None = None) -> int:
+    """Print bad input as ``error: PATH: what is wrong; what to do``, one line per problem; exit code 2."""
+    problems = [" ".join(p.split()) for p in str(exc).split("\n") if p.strip()] or [type(exc).__name__]
+    if hint:
+        problems[-1] += f"; make it with: {' '.join(hint.split())}"
+    for problem in problems:
+        print(f"error: {problem}", file=sys.stderr)
+    return 2
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except ConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except FileNotFoundError as exc:
+        return user_error(exc)
+    except (FileNotFoundError, FileExistsError, NotADirectoryError, IsADirectoryError) as exc:
         from vgmvs.artifacts import hint_for
 
-        print(f"error: {exc}", file=sys.stderr)
-        hint = hint_for(str(exc))
-        if hint:
-            print(f"make it with:\n  {hint}", file=sys.stderr)
-        return 2
+        return user_error(exc, hint_for(str(exc)))
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from vgmvs import se3
+from vgmvs.config import ConfigError
 from vgmvs.interfaces import Estimator, MetricAdapter
 from vgmvs.types import RelativePose
 from vgmvs_adapters.finetune_config import FinetuneConfig
@@ -36,7 +37,7 @@ def read_artifact_meta(path: str | Path) -> dict[str, Any]:
         meta = f.metadata() or {}
     extra = json.loads(meta.get("extra", "{}"))
     if extra.get("format") != ARTIFACT_FORMAT:
-        raise ValueError(f"{p}: not a fine-tuning artifact (format {extra.get('format')!r}, expected "
+        raise ConfigError(f"{p}: not a fine-tuning artifact (format {extra.get('format')!r}, expected "
                          f"{ARTIFACT_FORMAT!r}); camera-head files without a hand–eye go in estimator.camera_head")
     return extra
 
@@ -94,8 +95,6 @@ class FinetuneAdapter(MetricAdapter):
         tc = self.config.train
         out = Path(out)
         if out.suffix != ".safetensors":
-            from vgmvs.config import ConfigError
-
             raise ConfigError(f"--out {out}: the fine-tuning artifact is a .safetensors file")
         import torch
 

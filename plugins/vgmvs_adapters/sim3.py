@@ -18,6 +18,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from vgmvs import se3
+from vgmvs.config import ConfigError
 from vgmvs.interfaces import Estimator, MetricAdapter
 from vgmvs.types import EstimationError, RelativePose
 
@@ -203,11 +204,11 @@ class Sim3Adapter(MetricAdapter):
         try:
             doc = json.loads(p.read_text())
         except json.JSONDecodeError as exc:
-            raise ValueError(f"{p}: not a sim3 file (invalid JSON: {exc})") from None
+            raise ConfigError(f"{p}: not a sim3 file (invalid JSON: {exc})") from None
         if doc.get("format") != FORMAT:
-            raise ValueError(f"{p}: not a sim3 file (format {doc.get('format')!r}, expected {FORMAT!r})")
+            raise ConfigError(f"{p}: not a sim3 file (format {doc.get('format')!r}, expected {FORMAT!r})")
         s, R = float(doc["s"]), np.asarray(doc["R"], dtype=np.float64)
         if not (s > 0 and R.shape == (3, 3) and np.allclose(R @ R.T, np.eye(3), atol=1e-6)
                 and np.linalg.det(R) > 0):
-            raise ValueError(f"{p}: s must be > 0 and R a rotation matrix (got s={s}, R={R.tolist()})")
+            raise ConfigError(f"{p}: s must be > 0 and R a rotation matrix (got s={s}, R={R.tolist()})")
         self.s, self.R, self.report = s, R, doc

@@ -100,4 +100,11 @@ class PybulletSceneConfig(BaseModel):
     def _one_source(self) -> PybulletSceneConfig:
         if (self.name is None) == (self.path is None):
             raise ValueError("give exactly one of scene.name (a bundled scene) or scene.path (a YAML file)")
+        if self.name is not None:
+            from vgmvs_pybullet.scene_spec import bundled_scenes
+
+            known = bundled_scenes()
+            if self.name not in known:
+                raise ValueError(f"no bundled scene {self.name!r}; bundled: {', '.join(known) or '(none)'}; "
+                                 "or set scene.path to your own scene YAML")
         return self

@@ -173,8 +173,10 @@ class SceneSpec(Strict):
 
 
 def scenes_dir() -> Path:
-    """The bundled scenes (``scenes/`` at the repository root)."""
-    return Path(__file__).resolve().parents[2] / "scenes"
+    """The bundled scenes (``scenes/`` at the repository root; ``vgmvs_data/scenes`` in a wheel)."""
+    from vgmvs.resources import folder
+
+    return folder("scenes")
 
 
 def bundled_scenes() -> list[str]:

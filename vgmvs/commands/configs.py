@@ -1,0 +1,59 @@
+"""``vgmvs configs list | show NAME | copy NAME [DIR]``: the configs that ship with vgmvs, by name.
+
+Every command that takes a config file also takes a bundled config's name (``vgmvs run ram_insertion_oracle``);
+``copy`` writes one (or a group, or ``all``) to a folder to edit. A copied config's ``models/...`` and
+``artifacts/...`` paths keep pointing at the bundled model and artifacts until you change them (see
+``vgmvs.resources`` for how relative paths resolve).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def _description(path: Path) -> str:
+    """The first comment line of a config, without the ``#``."""
+    for line in path.read_text().splitlines():
+        if line.startswith("#"):
+            text = line.lstrip("#").strip()
+            if text and not text.startswith(("vgmvs ", "python ", "torchrun ")):
+                return text
+        elif line.strip():
+            break
+    return ""
+
+
+def cmd_configs(args: argparse.Namespace) -> int:
+    from vgmvs import resources
+
+    if args.action == "list":
+        root = resources.folder("configs")
+        names = resources.config_names()
+        width = max(len(n) for n in names)
+        for name in names:
+            desc = _description(root / f"{name}.yaml")
+            print(f"{name:{width}s}  {desc[:100]}" if desc else name)
+        print(f"({len(names)} configs in {root}; `vgmvs configs copy NAME DIR` copies one out to edit)")
+        return 0
+    if args.action == "show":
+        print(resources.config_path(args.name).read_text(), end="")
+        return 0
+    dest = Path(args.dir)
+    written = resources.copy_config(args.name, dest, force=args.force)
+    print(f"wrote {written}")
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("configs", help="list, show or copy out the bundled configs",
+                              description=__doc__.split("\n\n")[0])
+    sub = p.add_subparsers(dest="action", required=True)
+    sub.add_parser("list", help="bundled configs by name, with their first comment line")
+    q = sub.add_parser("show", help="print a bundled config")
+    q.add_argument("name", help="e.g. ram_insertion_oracle or bench/table1")
+    q = sub.add_parser("copy", help="copy a bundled config (a group such as bench, or all) into a folder")
+    q.add_argument("name", help="e.g. ram_insertion_oracle, bench/table1, bench (the group) or all")
+    q.add_argument("dir", nargs="?", default=".", help="destination folder or file name (default: .)")
+    q.add_argument("--force", action="store_true", help="overwrite files that exist")
+    p.set_defaults(func=cmd_configs)
