@@ -37,9 +37,12 @@ def cmd_adapt(args: argparse.Namespace) -> int:
     from vgmvs.config import resolve_component
     from vgmvs.dataset import SceneDataset
     from vgmvs.plugins import default_registry
+    from vgmvs.resources import check_input_files, find_config, resolve_config_paths
 
-    source = args.config
-    data = apply_overrides(load_yaml(args.config), args.overrides)
+    path = find_config(args.config)  # a file, or a bundled config name such as adapt/sim3_vggt_omega_small
+    source = str(path)
+    data = resolve_config_paths(apply_overrides(load_yaml(path), args.overrides), path.parent, COMPONENT_SECTIONS)
+    check_input_files(data, source, COMPONENT_SECTIONS)
     unknown = sorted(set(data) - _RUN_SECTIONS - {"T_e_c"})
     if unknown:
         raise ConfigError(f"{source}: unknown top-level section(s) {unknown}; an adapt config has estimator, "
@@ -59,7 +62,7 @@ def cmd_adapt(args: argparse.Namespace) -> int:
         "estimator": {"type": est.entry.name, **est.config.model_dump(mode="json")},
         "adapter_config": {"type": ad.entry.name, **ad.config.model_dump(mode="json")},
         "command": " ".join(sys.argv),
-        "config_file": str(Path(args.config).resolve()),
+        "config_file": str(path.resolve()),
     }
     adapter = ad.entry.cls(ad.config)
     out = Path(args.out)
@@ -87,7 +90,8 @@ def cmd_adapt(args: argparse.Namespace) -> int:
 
 
 def _add_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("config", help="adapt config (YAML with estimator and adapter sections)")
+    p.add_argument("config", help="adapt config (YAML with estimator and adapter sections), or a bundled config's "
+                   "name (adapt/sim3_vggt_omega_small)")
     p.add_argument("--dataset", required=True, help="dataset folder written by `vgmvs collect`")
     p.add_argument("--out", required=True, help="output file: sim3 JSON, or the fine-tuned .safetensors artifact")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",

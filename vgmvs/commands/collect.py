@@ -16,7 +16,8 @@ def register(subparsers) -> None:
         description="Record a scene dataset (images + TCP poses) along a conical spiral around the target "
                     "(paper Sec. III-E). Rerunning the same command into the same folder resumes an interrupted "
                     "collection. See docs/collection.md.")
-    p.add_argument("config", help="collect config (YAML), e.g. configs/collect/kinematic.yaml")
+    p.add_argument("config", help="collect config (YAML), e.g. configs/collect/kinematic.yaml, or a bundled "
+                   "config's name (collect/kinematic)")
     p.add_argument("--out", required=True, help="dataset folder (created, or resumed when it exists)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config field, e.g. --set capture.max_frames=500 (repeatable)")
@@ -27,7 +28,7 @@ def register(subparsers) -> None:
 
 
 def cmd_collect(args: argparse.Namespace) -> int:
-    from vgmvs.collect import collect, load_collect_config
+    from vgmvs.collect import collect, parse_collect_config
     from vgmvs.types import RobotError
 
     overrides = list(args.overrides)
@@ -35,7 +36,12 @@ def cmd_collect(args: argparse.Namespace) -> int:
         overrides.append(f"record.rerun={args.rerun}")
     if args.no_progress:
         overrides.append("capture.progress=false")
-    cfg = load_collect_config(args.config, overrides)
+    from vgmvs.config import COMPONENT_SECTIONS, apply_overrides, load_yaml
+    from vgmvs.resources import find_config, resolve_config_paths
+
+    path = find_config(args.config)  # a file, or a bundled config name such as collect/ram_insertion
+    data = resolve_config_paths(apply_overrides(load_yaml(path), overrides), path.parent, COMPONENT_SECTIONS)
+    cfg = parse_collect_config(data, str(path))
     try:
         summary = collect(cfg, args.out, source=args.config,
                           extra_meta={"command": ["vgmvs", "collect", args.config, "--out", args.out,
