@@ -145,6 +145,17 @@ def cmd_scene_eval(args) -> int:
     return 0
 
 
+def cmd_engine_bench(args) -> int:
+    from vgmvs_pretrain.engine_bench import run
+
+    report = run(args.run_config, n_views=args.views, seed=args.seed)
+    text = json.dumps(report, indent=2)
+    if args.json:
+        Path(args.json).write_text(text + "\n")
+    print(text)
+    return 0
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser("pretrain", help="pre-train a small VGGT-Ω on random PyBullet scenes")
     sub = p.add_subparsers(dest="pretrain_command", required=True)
@@ -181,3 +192,10 @@ def register(subparsers) -> None:
     q.add_argument("--weights", required=True, help="model .safetensors")
     q.add_argument("--out", required=True, help="run folder whose data/val views are used (rendered if missing)")
     q.set_defaults(func=cmd_scene_eval)
+    q = sub.add_parser("engine-bench", help="time the data-engine candidates (TinyRenderer, EGL, keyframe synthesis)")
+    q.add_argument("run_config", nargs="?", default="configs/ram_insertion_oracle.yaml",
+                   help="run config whose scene and robot are rendered")
+    q.add_argument("--views", type=int, default=200, help="near-goal views per candidate")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--json", default=None, help="also write the report to this file")
+    q.set_defaults(func=cmd_engine_bench)

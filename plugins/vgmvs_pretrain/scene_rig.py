@@ -76,14 +76,19 @@ class TaskSceneRig:
 
     def render(self, T_w_c: np.ndarray, tool: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """(rgb (h, w, 3) uint8, z-depth (h, w) m) at the camera's output size, as ``robot.capture`` gives."""
+        rgb, depth, _ = self.camera.render_raw(T_w_c)
+        return self.composite(rgb, depth) if tool else self._downsample(rgb, depth)
+
+    def composite(self, rgb: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The tool layer over a scene-only image at the render resolution (z-test), then the camera's
+        supersampling."""
+        L = self.tool
+        front = L.mask & (L.depth < depth)
+        return self._downsample(np.where(front[..., None], L.rgb, rgb), np.where(front, L.depth, depth))
+
+    def _downsample(self, rgb: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         from vgmvs_pybullet.camera import _area_downsample
 
-        rgb, depth, _ = self.camera.render_raw(T_w_c)
-        if tool:
-            L = self.tool
-            front = L.mask & (L.depth < depth)
-            rgb = np.where(front[..., None], L.rgb, rgb)
-            depth = np.where(front, L.depth, depth)
         k = self.camera.config.supersample
         rgb = np.clip(np.rint(_area_downsample(rgb.astype(np.float32), k)), 0, 255).astype(np.uint8)
         return rgb, _area_downsample(depth, k)
