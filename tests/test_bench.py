@@ -367,7 +367,7 @@ def test_guard_table_is_written_beside_table_one_and_resumes(tmp_path):
     ticks each). A bench interrupted among its guarded trials resumes to the same results."""
     doc = _guard_dict(trials=1)
     full = tmp_path / "full"
-    out = run_bench(parse_bench_config(doc), full)
+    out = run_bench(parse_bench_config(doc), full, publish=tmp_path / "pub")
     res = json.loads((full / "results.json").read_text())
     assert res["complete"] and len(res["trials"]) == 8 and len(res["cells"]) == 4 and len(res["guard_cells"]) == 4
     trials = {t["id"]: t for t in res["trials"]}
@@ -384,6 +384,7 @@ def test_guard_table_is_written_beside_table_one_and_resumes(tmp_path):
     assert "converge_ticks" not in table
     assert len(list(csv.DictReader(open(full / "table_guard.csv")))) == 4
     assert "table_guard.md" in (full / "README.md").read_text()
+    assert {"table_guard.md", "table_guard.csv"} <= {p.name for p in (tmp_path / "pub").iterdir()}
     assert out.ran == 8
 
     part = tmp_path / "part"  # as if killed after 5 trials: guarded and paper trials finished, both kinds left
@@ -396,3 +397,12 @@ def test_guard_table_is_written_beside_table_one_and_resumes(tmp_path):
     assert resumed.ran == 3
     assert strip_timing(json.loads((part / "results.json").read_text())) == strip_timing(res)
     assert (part / "table_guard.md").read_text().split("## Spread")[0] == guard_table.split("## Spread")[0]
+
+
+def test_dry_run_lists_the_guarded_cells_apart(tmp_path, capsys):
+    from vgmvs.cli import main
+
+    cfg = _write_yaml(tmp_path / "bench.yaml", _guard_dict(trials=2, methods=["exact"]))
+    assert main(["bench", str(cfg), "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "exact [guard]" in out and "OK, 12 trials in 6 cells" in out  # 2 settings x (2 methods + 1 guarded)

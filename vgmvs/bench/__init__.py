@@ -94,7 +94,8 @@ def run_bench(config: BenchConfig | str | Path, out_dir: str | Path, *, trials: 
     if publish is not None:
         dest = Path(publish)
         dest.mkdir(parents=True, exist_ok=True)
-        for name in (*PUBLISHED, *written):
+        guard = ("table_guard.md", "table_guard.csv") if bench.guard is not None else ()
+        for name in (*PUBLISHED, *guard, *written):
             shutil.copyfile(out / name, dest / name)
     errors = sum(1 for r in records.values() if r.get("reason") == "error")
     return BenchOutcome(out, cells, doc, len(new), errors, written, elapsed)

@@ -64,8 +64,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
         bench = load_bench_config(args.config)
         plan = plan_trials(bench, default_registry(), trials=args.trials, source=args.config, **filters)
         cells: dict[tuple[str, str, str], int] = {}
-        for t in plan:
-            cells[(t.task, t.setting, t.method)] = cells.get((t.task, t.setting, t.method), 0) + 1
+        for t in plan:  # guarded trials (a `guard:` block) are their own cells, in table_guard.md
+            key = (t.task, t.setting, t.method + (" [guard]" if t.guard else ""))
+            cells[key] = cells.get(key, 0) + 1
         for (task, setting, method), n in cells.items():
             print(f"{task:18s} {setting:14s} {method:16s} {n:4d} trials")
         print(f"{args.config}: OK, {len(plan)} trials in {len(cells)} cells")
