@@ -1,0 +1,153 @@
+"""The task-scene stand-in: free-camera rig, offsets, keyframe synthesis, loss, data and resumable training."""
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pybullet")
+torch = pytest.importorskip("torch")
+
+from vgmvs_pretrain.config import SceneDataConfig, StandInConfig, StandInTrainConfig  # noqa: E402
+from vgmvs_pretrain.offsets import sample_local  # noqa: E402
+from vgmvs_pretrain.scene_loss import decode_T_c_c0, stand_in_loss  # noqa: E402
+
+from vgmvs import se3  # noqa: E402
+from vgmvs.resources import folder  # noqa: E402
+
+SMALL_CAMERA = ["robot.camera.height=60", "robot.camera.width=80"]
+
+
+def _run_config(name="ram_insertion_oracle.yaml"):
+    return str(folder("configs") / name)
+
+
+@pytest.fixture(scope="module")
+def rig():
+    from vgmvs_pretrain.scene_rig import TaskSceneRig
+
+    r = TaskSceneRig(_run_config(), SMALL_CAMERA)
+    yield r
+    r.close()
+
+
+def test_rig_reproduces_the_robot_camera(rig):
+    from vgmvs.config import load_run_config
+    from vgmvs.runner import build_components
+
+    parts = build_components(load_run_config(_run_config(), SMALL_CAMERA))
+    try:
+        T0 = parts.scene.target_ee_pose()
+        offset = se3.make(se3.rotvec_to_matrix(np.radians([1.0, -2.0, 0.5])), np.array([0.01, -0.005, -0.02]))
+        for T_w_e in (T0, T0 @ offset):
+            parts.robot.reset(T_w_e)
+            frame = parts.robot.capture()
+            rgb, _ = rig.render(frame.T_w_c)
+            diff = np.abs(rgb.astype(int) - frame.rgb.astype(int))
+            # same pixels at the target; off the target only the tool's shading may differ (fixed world light)
+            assert diff.max() <= (0 if T_w_e is T0 else 12)
+            assert diff.mean() < 1.0
+    finally:
+        parts.close()
+    assert 0.05 < rig.tool.mask.mean() < 0.8  # the held DIMM and the fingers are in view
+
+
+def test_local_offsets_cover_the_magnitudes_and_stay_behind():
+    rng = np.random.default_rng(0)
+    T0 = np.eye(4)
+    t, r = [], []
+    for _ in range(2000):
+        T = sample_local(T0, rng, (0.0002, 0.06), (0.02, 10.0), 0.02)
+        t.append(T[:3, 3])
+        r.append(math.degrees(se3.angle(T)))
+    t, r = np.array(t), np.array(r)
+    n = np.linalg.norm(t, axis=1)
+    assert n.min() >= 0.0002 - 1e-12 and n.max() <= 0.06 + 1e-12
+    assert np.all(t[:, 2] <= 0.02)  # never further than the limit toward the scene
+    # log-uniform: about a third of the draws in each decade of 0.2-60 mm... check the lowest decade is populated
+    assert 0.25 < np.mean(n < 0.002) < 0.5
+    assert r.min() >= 0.02 - 1e-9 and r.max() <= 10.0 + 1e-9 and 0.2 < np.mean(r < 0.2) < 0.45
+
+
+def _label(rng):
+    R = se3.rotvec_to_matrix(rng.normal(size=3) * 0.05)
+    return R, rng.normal(size=3) * 0.1
+
+
+def test_loss_is_zero_at_the_label_in_both_frame_orders():
+    from vgmvs_vggt.pose_encoding import mat_to_quat
+
+    rng = np.random.default_rng(1)
+    R, t = _label(rng)
+    pts = torch.from_numpy(rng.normal(size=(1, 64, 3)) * 0.3 + [0, 0, 1]).float()
+    Rt, tt = torch.tensor(R[None]).float(), torch.tensor(t[None]).float()
+    for swapped, (Rp, tp) in ((False, (R, t)), (True, (R.T, -R.T @ t))):
+        enc = torch.cat([torch.tensor(tp[None]).float(), mat_to_quat(torch.tensor(Rp[None]).float())], -1)
+        R_dec, t_dec = decode_T_c_c0(enc, torch.tensor([swapped]))
+        np.testing.assert_allclose(R_dec[0].numpy(), R, atol=1e-5)
+        np.testing.assert_allclose(t_dec[0].numpy(), t, atol=1e-5)
+        loss, terms = stand_in_loss(enc, torch.tensor([swapped]), Rt, tt, pts, 1e-3, 1e-3, 0.5, 0.1)
+        assert loss.item() < 2e-3
+    # a tilt of 1 degree mistaken for nothing costs the point term about what a 1-degree image shift is
+    enc = torch.cat([tt, mat_to_quat(torch.tensor((R @ se3.rotvec_to_matrix([0.0175, 0, 0]))[None]).float())], -1)
+    _, terms = stand_in_loss(enc, torch.tensor([False]), Rt, tt, pts, 1e-3, 1e-3, 0.5, 0.1)
+    assert terms["point"].item() > 0.05 and terms["rot"].item() > 0.05
+
+
+def test_keyframe_synthesis_matches_direct_renders(rig):
+    from vgmvs_pretrain.engine_bench import build_synth, compare, near_goal_poses
+
+    synth = build_synth(rig)
+    poses = [rig.T_w_c0, *near_goal_poses(rig.T_w_c0, 6, seed=3)]
+    direct = [rig.render(T)[0] for T in poses]
+    made = [rig.composite(*synth.render(T))[0] for T in poses]
+    at_keyframe = compare(made[:1], direct[:1])
+    near = compare(made[1:], direct[1:])
+    assert at_keyframe["mean_abs_diff"] < 3.0
+    assert near["mean_abs_diff"] < 6.0 and near["psnr_db"] > 24.0
+    # the comparison can tell poses apart: the synthesis of another near pose does not match
+    assert compare(made[2:] + made[1:2], direct[1:])["mean_abs_diff"] > near["mean_abs_diff"] + 1.0
+
+
+def _tiny_config():
+    data = SceneDataConfig(tasks={"ram_insertion": _run_config()}, shards_per_task=2, views_per_shard=3,
+                           model_hw=(48, 64))
+    train = StandInTrainConfig(init=None, preset="vggt_omega_tiny", batch_size=2, time_budget_min=0.02,
+                               warmup_steps=1, points=16, eval_views=3, checkpoint_minutes=0.001, threads=1)
+    return StandInConfig(data=data, val_shards_per_task=1, train=train)
+
+
+def test_scene_data_is_seeded_resumable_and_trains(tmp_path, monkeypatch):
+    import json
+
+    from vgmvs_pretrain import scene_data
+    from vgmvs_pretrain.scene_train import TaskViews, train
+
+    cfg = _tiny_config()
+    from vgmvs_pretrain import scene_rig
+
+    original = scene_rig.TaskSceneRig
+    monkeypatch.setattr(scene_rig, "TaskSceneRig", lambda path: original(path, SMALL_CAMERA))
+    out = tmp_path / "data"
+    scene_data.generate(cfg.data, out / "train", workers=1, progress=False)
+    scene_data.generate(cfg.data.model_copy(update={"seed": 7, "shards_per_task": 1}), out / "val", workers=1,
+                        progress=False)
+    shard = scene_data.shard_file(out / "train" / "ram_insertion", 1)
+    mtime = shard.stat().st_mtime_ns
+    again = tmp_path / "again"
+    scene_data.generate_task_shards(0, _run_config(), cfg.data, again, [1], progress=False)
+    with np.load(shard) as a, np.load(scene_data.shard_file(again, 1)) as b:
+        np.testing.assert_array_equal(a["T_w_c"], b["T_w_c"])  # shard k depends on (seed, task, k) only
+        assert a["images"].shape == (3, 48, 64, 3)
+    assert scene_data.generate(cfg.data, out / "train", workers=1, progress=False)["views_rendered"] == 0
+    assert shard.stat().st_mtime_ns == mtime
+    views = TaskViews(out / "train" / "ram_insertion", 2, 16)
+    T_c_c0 = se3.inv(views.T_w_c[0]) @ views.T_w_c0
+    np.testing.assert_allclose(views.t[0] * views.scale, T_c_c0[:3, 3], atol=1e-6)
+    first = train(cfg, out, tmp_path / "run", progress=False)
+    assert (tmp_path / "run" / "checkpoint.pt").exists() and first["steps"] >= 1
+    longer = cfg.model_copy(update={"train": cfg.train.model_copy(update={"time_budget_min": 0.04})})
+    second = train(longer, out, tmp_path / "run", progress=False)
+    assert second["steps"] > first["steps"]  # resumed, not restarted
+    lines = (tmp_path / "run" / "eval_log.jsonl").read_text().splitlines()
+    assert len(lines) >= 3 and len(json.loads(lines[-1])["t_rel_by_bin"]) == 6
