@@ -123,6 +123,10 @@ def servo(
             record.estimate_ms = (time.perf_counter() - est_start) * 1000.0
             n = getattr(estimate, "s", None)
             record.n_features = None if n is None else int(len(n))
+            info = getattr(estimate, "info", None) or {}
+            for key in ("sym_dt", "sym_dR_deg", "confidence"):
+                if key in info:
+                    setattr(record, key, float(info[key]))
 
         below = record.ok and se3.translation_norm(T_e_e0) < max_t and se3.angle(T_e_e0) < max_R
         counts = record.ok and guard_passes(loop, estimate)  # checked on every estimate: a missing key fails fast

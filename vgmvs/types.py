@@ -105,6 +105,10 @@ class StepRecord:
     tick_ms: float = 0.0  # wall time of the whole tick (capture, estimate, command, advance)
     failure: str | None = None  # reason word when ok is False
     n_features: int | None = None  # IBVS: number of matched points
+    # symmetric inference (vggt_omega `symmetric: true`): the two frame orders' disagreement and agreement score
+    sym_dt: float | None = None  # translation, the estimate's units (m after a metric adapter)
+    sym_dR_deg: float | None = None
+    confidence: float | None = None
 
     @property
     def increment_t_mm(self) -> float | None:
@@ -135,6 +139,9 @@ class StepRecord:
         row["n_features"] = self.n_features
         row["estimate_ms"] = self.estimate_ms
         row["tick_ms"] = self.tick_ms
+        row["sym_dt"] = self.sym_dt
+        row["sym_dR_deg"] = self.sym_dR_deg
+        row["confidence"] = self.confidence
         return row
 
 

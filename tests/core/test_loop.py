@@ -218,6 +218,11 @@ def test_confidence_gates_reject_a_disagreeing_stall(registry, gate):
     assert run_stalling(registry, stall=[2], info=info).e_t_mm > 10.0  # gate off: the paper rule stops
     gated = run_stalling(registry, stall=[2], info=info, loop=gate)
     assert gated.converged and gated.e_t_mm < 0.3
+    stalled = gated.steps[2]  # the records carry each tick's values (steps.csv columns)
+    assert (stalled.sym_dt, stalled.sym_dR_deg, stalled.confidence) == tuple(
+        info(2, True)[k] for k in ("sym_dt", "sym_dR_deg", "confidence"))
+    assert stalled.as_row()["confidence"] == info(2, True)["confidence"]
+    assert run(registry).steps[0].as_row()["sym_dt"] is None  # no symmetric estimator: empty column
 
 
 def test_gate_in_metres_after_the_adapter(registry):
