@@ -145,6 +145,17 @@ def cmd_scene_eval(args) -> int:
     return 0
 
 
+def cmd_scene_loop(args) -> int:
+    from vgmvs_pretrain.free_loop import run
+
+    report = run(args.run_config, args.weights, starts=args.starts, kind=args.kind, seed=args.seed,
+                 symmetric=args.symmetric)
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
+    print(json.dumps({k: v for k, v in report.items() if k != "trials"}, indent=2))
+    return 0
+
+
 def cmd_engine_bench(args) -> int:
     from vgmvs_pretrain.engine_bench import run
 
@@ -192,6 +203,16 @@ def register(subparsers) -> None:
     q.add_argument("--weights", required=True, help="model .safetensors")
     q.add_argument("--out", required=True, help="run folder whose data/val views are used (rendered if missing)")
     q.set_defaults(func=cmd_scene_eval)
+    q = sub.add_parser("scene-loop", help="free-camera closed loop of a weights file in a task scene (no arm)")
+    q.add_argument("run_config", help="run config whose scene and robot camera are used")
+    q.add_argument("--weights", required=True, help="model .safetensors")
+    q.add_argument("--starts", type=int, default=20)
+    q.add_argument("--kind", choices=["near", "small", "large"], default="near",
+                   help="near: 10-40 mm / 1-4 deg; small / large: the benchmark's start poses")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--symmetric", action="store_true", help="average f(I0, I) with f(I, I0)^-1")
+    q.add_argument("--json", default=None, help="also write the report (with every trial) to this file")
+    q.set_defaults(func=cmd_scene_loop)
     q = sub.add_parser("engine-bench", help="time the data-engine candidates (TinyRenderer, EGL, keyframe synthesis)")
     q.add_argument("run_config", nargs="?", default="configs/ram_insertion_oracle.yaml",
                    help="run config whose scene and robot are rendered")
