@@ -5,6 +5,10 @@ the plain step so both see the same machine load.
 
 Latency does not depend on the weights, so no checkpoint is needed. A "step" is exactly what the servo loop
 calls: ``estimator.estimate(frame)`` on a uint8 image of the given size (preprocessing included).
+
+``compile_mode`` wraps the model's per-step calls (``aggregate``, ``predict_pose_enc``) in ``torch.compile``:
+``default``, ``reduce-overhead`` (on CUDA, CUDA graphs through inductor's cudagraph trees) or ``max-autotune``;
+the first compiled call's time (the compile) is reported apart, the warm-up calls absorb the recompiles.
 """
 
 from __future__ import annotations
@@ -23,6 +27,46 @@ def _peak_rss_mib() -> float:
 
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return rss / (1024.0 * 1024.0) if sys.platform == "darwin" else rss / 1024.0
+
+
+COMPILE_MODES = ("none", "default", "reduce-overhead", "max-autotune")
+
+
+def compile_step(est, mode: str, sync, backend: str = "inductor") -> dict[str, Any] | None:
+    """Replace ``est.model.aggregate`` / ``predict_pose_enc`` by ``torch.compile``d versions (``mode`` one of
+    COMPILE_MODES); returns the dict the report shows (``first_call_ms`` is filled in by the first call) and,
+    under ``"_restore"``, a function that puts the eager methods back. ``backend="eager"`` (tests) only traces."""
+    if mode == "none":
+        return None
+    if mode not in COMPILE_MODES:
+        raise ValueError(f"compile mode {mode!r}: use one of {', '.join(COMPILE_MODES)}")
+    import torch
+
+    kwargs = {} if mode == "default" or backend != "inductor" else {"mode": mode}
+    model = est.model
+    eager = (model.aggregate, model.predict_pose_enc)
+    aggregate = torch.compile(eager[0], dynamic=False, backend=backend, **kwargs)
+    head = torch.compile(eager[1], dynamic=False, backend=backend, **kwargs)
+    info: dict[str, Any] = {"mode": mode, "backend": backend, "first_call_ms": None}
+
+    def restore() -> None:
+        model.aggregate, model.predict_pose_enc = eager
+
+    def first_timed(fn):
+        def call(*args, **kw):
+            if info["first_call_ms"] is not None:
+                return fn(*args, **kw)
+            t0 = time.perf_counter()
+            out = fn(*args, **kw)
+            sync()
+            info["first_call_ms"] = (time.perf_counter() - t0) * 1000.0
+            return out
+        return call
+
+    model.aggregate = first_timed(aggregate)
+    model.predict_pose_enc = head
+    info["_restore"] = restore
+    return info
 
 
 def _stats(ms: list[float], cpu_ms: list[float]) -> dict[str, float]:
@@ -46,6 +90,8 @@ def bench(
     threads: int | None = None,
     dtype: str = "float32",
     autocast: str = "bf16",
+    compile_mode: str = "none",
+    compile_backend: str = "inductor",
     pair: bool = True,
     long_side: int | None = None,
     symmetric: bool = False,
@@ -75,6 +121,7 @@ def bench(
         for i in range(4)
     ]
     sync = torch.cuda.synchronize if est.device.type == "cuda" else (lambda: None)
+    compiled = compile_step(est, compile_mode, sync, compile_backend)
 
     def timed(fn) -> dict[str, float]:
         wall, cpu = [], []
@@ -113,6 +160,10 @@ def bench(
     else:
         c, s = timed(lambda i: est.estimate(frames[1 + i % 3])), None
     u = timed(lambda i: est.estimate_pair(frames[0].rgb, frames[1 + i % 3].rgb)) if pair else None
+    if compiled is not None:  # the compiled step must give the eager step's pose (bf16: to its rounding)
+        T_compiled = est.estimate(frames[1]).T_c_c0
+        compiled.pop("_restore")()
+        compiled["max_abs_diff_vs_eager"] = float(np.abs(T_compiled - est.estimate(frames[1]).T_c_c0).max())
     return {
         "preset": preset,
         "variant": variant,
@@ -132,7 +183,9 @@ def bench(
         "threads": torch.get_num_threads(),
         "dtype": dtype,
         "autocast": autocast if est.device.type == "cuda" else "none",
+        "compile": compiled,
         "peak_rss_mib": _peak_rss_mib(),
+        **({"peak_gpu_mib": torch.cuda.max_memory_allocated(est.device) / 2**20} if est.device.type == "cuda" else {}),
     }
 
 
@@ -158,6 +211,12 @@ def format_report(r: dict[str, Any]) -> str:
         ]
     else:
         lines.append(f"  set_reference: {r['set_reference_ms']:.1f} ms (uncached pair not measured)")
+    comp = r.get("compile")
+    if comp:
+        first = comp["first_call_ms"]
+        lines.append(f"  torch.compile mode {comp['mode']}: first call (compiling) "
+                     + (f"{first / 1000.0:.1f} s" if first is not None else "not timed")
+                     + f", pose differs from the eager step's by {comp['max_abs_diff_vs_eager']:.2e} at most")
     lines += [
         f"  torch {r['torch']}, device {r['device']}, threads {r['threads']}, dtype {r['dtype']}, "
         f"autocast {r['autocast']}, peak RSS {r['peak_rss_mib']:.0f} MiB",

@@ -28,15 +28,21 @@ def add_commands(subparsers) -> None:
 
     b = sub.add_parser("bench", help="latency of a servo step (reference cached) and of an uncached pair")
     b.add_argument("--preset", default="vggt_omega_small")
-    b.add_argument("--height", type=int, default=240)
-    b.add_argument("--width", type=int, default=320)
+    b.add_argument("--height", type=int, default=None, help="input height (default 240; --train: 128)")
+    b.add_argument("--width", type=int, default=None, help="input width (default 320; --train: 160)")
     b.add_argument("--iters", type=int, default=20)
     b.add_argument("--warmup", type=int, default=3)
     b.add_argument("--device", default="auto")
     b.add_argument("--threads", type=int, default=None)
     b.add_argument("--dtype", default="float32", choices=["float32", "bfloat16", "float16"])
     b.add_argument("--autocast", default="bf16", choices=["none", "bf16", "fp16"])
+    b.add_argument("--compile", default="none", choices=["none", "default", "reduce-overhead", "max-autotune"],
+                   help="torch.compile the step (reduce-overhead: CUDA graphs on CUDA); the first call is timed apart")
     b.add_argument("--no-pair", action="store_true", help="skip the uncached pair (halves the time of a big model)")
+    b.add_argument("--train", action="store_true",
+                   help="instead: pre-training throughput (pairs/s) of the preset, one vgmvs pretrain step on random "
+                   "pairs (default size 128x160, --batch 16; no data loading)")
+    b.add_argument("--batch", type=int, default=16, help="--train: pairs per step")
     b.add_argument("--long-side", type=int, default=None, help="the estimator's long_side (resize before the model)")
     b.add_argument("--symmetric", action="store_true",
                    help="also time the symmetric step (symmetric: true), interleaved with the plain one")
@@ -167,8 +173,29 @@ def cmd_fetch(args: argparse.Namespace) -> int:
 def cmd_bench(args: argparse.Namespace) -> int:
     from .bench import bench, format_report
 
-    r = bench(preset=args.preset, height=args.height, width=args.width, iters=args.iters, warmup=args.warmup,
-              device=args.device, threads=args.threads, dtype=args.dtype, autocast=args.autocast,
-              pair=not args.no_pair, long_side=args.long_side, symmetric=args.symmetric)
+    if args.train:
+        from .bench_train import format_train_report, train_bench
+
+        r = train_bench(preset=args.preset, height=args.height or 128, width=args.width or 160, batch=args.batch,
+                        iters=args.iters, warmup=args.warmup, device=args.device, threads=args.threads,
+                        autocast=args.autocast)
+        print(json.dumps(r, indent=2) if args.json else format_train_report(r))
+        return 0
+    r = bench(preset=args.preset, height=args.height or 240, width=args.width or 320, iters=args.iters,
+              warmup=args.warmup, device=args.device, threads=args.threads, dtype=args.dtype, autocast=args.autocast,
+              compile_mode=args.compile, pair=not args.no_pair, long_side=args.long_side, symmetric=args.symmetric)
     print(json.dumps(r, indent=2) if args.json else format_report(r))
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m vgmvs_vggt.cli vggt ...``: the same commands where vgmvs is importable but not installed
+    (its entry points, which add ``vgmvs vggt``, are then missing), e.g. a bare GPU machine."""
+    parser = argparse.ArgumentParser(prog="python -m vgmvs_vggt.cli")
+    add_commands(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

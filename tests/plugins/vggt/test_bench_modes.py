@@ -1,0 +1,45 @@
+"""`vgmvs vggt bench` modes the GPU check uses: --compile (wiring, with dynamo's eager backend so no compiler
+runs) and --train (the pre-training step's throughput)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from vgmvs_vggt.bench import bench, format_report  # noqa: E402
+from vgmvs_vggt.cli import add_commands  # noqa: E402
+
+
+def _run(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="vgmvs")
+    add_commands(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+def test_compiled_step_is_timed_and_checked_against_eager():
+    """The compiled step replaces the model's calls, times its first call, gives the eager pose, is undone."""
+    r = bench(preset="vggt_omega_tiny", height=48, width=64, iters=1, warmup=1, compile_mode="reduce-overhead",
+              compile_backend="eager", pair=False)
+    comp = r["compile"]
+    assert comp["mode"] == "reduce-overhead" and comp["backend"] == "eager" and "_restore" not in comp
+    assert comp["first_call_ms"] > 0
+    assert comp["max_abs_diff_vs_eager"] < 1e-6  # tracing only: the same kernels run
+    assert "torch.compile mode reduce-overhead: first call (compiling)" in format_report(r)
+    json.dumps(r)
+    with pytest.raises(ValueError, match="compile mode 'fast'"):
+        bench(preset="vggt_omega_tiny", height=48, width=64, iters=1, warmup=0, compile_mode="fast", pair=False)
+
+
+def test_train_mode_reports_pairs_per_second(capsys):
+    argv = ["vggt", "bench", "--train", "--preset", "vggt_omega_tiny", "--height", "48", "--width", "64", "--batch",
+            "4", "--iters", "2", "--warmup", "1", "--json"]
+    assert _run(argv) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["batch_pairs"] == 4 and r["input_hw"] == [48, 64] and r["loss_finite"]
+    assert r["pairs_per_s"] == pytest.approx(4 * 1000.0 / r["step"]["median_ms"])
+    assert r["step"]["median_ms"] > 0 and r["parameters"] > 500_000
