@@ -55,6 +55,9 @@ def folder(name: str) -> Path:
     for location in (spec.submodule_search_locations or []) if spec is not None else []:
         if Path(location).is_dir():
             return Path(location).resolve()
+    checkout = Path(__file__).resolve().parents[1]  # a source checkout used without installing (PYTHONPATH=.)
+    if (checkout / "setup.py").is_file() and (checkout / name).is_dir():
+        return checkout / name
     raise BundledDataError(f"the bundled {name}/ folder is not installed (no package {DATA_PACKAGE}.{name}); "
                            "reinstall vgmvs")
 
