@@ -9,9 +9,16 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
 import pkgutil
 import sys
 from pathlib import Path
+
+# One OpenBLAS thread for every command, a single bench worker included: numpy's OpenBLAS splits even the small
+# per-tick products over every core and its threads spin there, slowing rendering and physics on a shared
+# machine (docs/baselines.md). Must be set before numpy loads; a value in the environment wins. Bench worker
+# processes inherit it; torch's own threads (OMP_NUM_THREADS, estimator.threads) are not affected.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from vgmvs.config import ConfigError
 

@@ -2,6 +2,7 @@
 
 import csv
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -56,3 +57,18 @@ def test_missing_artifact_names_the_command_that_makes_it(tmp_path, capsys):
     assert "vgmvs collect configs/collect/cable_picking.yaml" in hint
     assert "--out artifacts/cable_picking/sim3.json" in hint
     assert hint_for("some/other/file: not found", start=ROOT) is None
+
+
+def test_the_cli_runs_numpy_with_one_openblas_thread():
+    """vgmvs sets OPENBLAS_NUM_THREADS=1 before numpy loads (a single bench worker included); a user's value wins."""
+    code = ("import os, vgmvs.cli, numpy; "
+            "print(os.environ['OPENBLAS_NUM_THREADS'], len(os.listdir('/proc/self/task')))")
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
+    value, threads = out.stdout.split()
+    assert value == "1"
+    if os.path.isdir("/proc/self/task"):
+        assert int(threads) == 1  # the interpreter's own thread only: no OpenBLAS worker threads
+    env["OPENBLAS_NUM_THREADS"] = "2"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
+    assert out.stdout.split()[0] == "2"
