@@ -274,7 +274,7 @@ def test_collect_robot_refusal_is_data(tmp_path, registry):
     """A workspace violation mid-sweep ends with a reason; the frames written so far stay readable."""
     cfg = _cfg(robot__workspace_max=[2.0, 2.0, 0.32])  # the sweep rises 60 mm above z = 0.3 m
     summary = collect(cfg, tmp_path / "ds", registry=registry)
-    assert summary.status.startswith("robot_error: workspace")
+    assert summary.status.startswith("robot_error: workspace") and "workspace: workspace" not in summary.status
     ds = SceneDataset(tmp_path / "ds")
     assert 1 < len(ds) < cfg.n_planned() and ds.meta["status"] == summary.status
 
@@ -392,6 +392,53 @@ def test_collect_in_pybullet_scene(tmp_path, registry):
                            cfg.spiral)
     rel = (ds.T_w_e[-1] @ ds.T_e_c)[:3, 3] - spiral.apex
     assert float(rel @ spiral.axis) == pytest.approx(0.03, abs=0.01)
+
+
+def test_collect_refuses_to_resume_with_another_scene_build(tmp_path, registry):
+    """Same config, but the scene YAML it names changed (a body moved, a colour): the resume is refused with the
+    scene fingerprint named; the unchanged scene resumes. Datasets also refuse another reference pose."""
+    pytest.importorskip("pybullet")
+    if "pybullet_scene" not in registry.entries["scene"]:
+        pytest.skip("the PyBullet plugin is not registered")
+    import yaml
+
+    from vgmvs.resources import folder
+
+    scene_yaml = tmp_path / "scene.yaml"
+    scene = yaml.safe_load((folder("scenes") / "cable_picking.yaml").read_text())
+    scene_yaml.write_text(yaml.safe_dump(scene))
+
+    def cfg(max_frames):
+        return parse_collect_config({
+            "scene": {"type": "pybullet_scene", "path": str(scene_yaml)},
+            "robot": {"type": "pybullet_panda", "camera": {"height": 24, "width": 32, "depth": False}},
+            "spiral": {"r_max_mm": 10, "length_mm": 30, "turns": 1, "duration_s": 0.5, "camera_fps": 10},
+            "capture": {"progress": False, "max_frames": max_frames},
+        })
+
+    out = tmp_path / "ds"
+    assert collect(cfg(2), out, registry=registry).n_frames == 2
+    meta = json.loads((out / "meta.json").read_text())
+    assert len(meta["scene_fingerprint"]) == len(meta["robot_fingerprint"]) == 40
+    original = yaml.safe_dump(scene)
+    scene["bodies"][-1]["position"][0] += 0.01  # a mug in the background moved by 1 cm
+    scene_yaml.write_text(yaml.safe_dump(scene))
+    with pytest.raises(ConfigError, match="another robot or scene build .*scene fingerprint"):
+        collect(cfg(3), out, registry=registry)
+    scene_yaml.write_text(original)
+    assert collect(cfg(3), out, registry=registry).n_frames == 3  # the same build resumes
+    meta = json.loads((out / "meta.json").read_text())
+    meta["T_w_e0"][0][3] += 1e-4  # as if the arm had reached the target elsewhere (another IK, another model)
+    (out / "meta.json").write_text(json.dumps(meta))
+    with pytest.raises(ConfigError, match="T_w_e0 differs"):
+        collect(cfg(4), out, registry=registry)
+
+
+def test_robot_error_reason_is_said_once():
+    from vgmvs.types import RobotError
+
+    assert RobotError("collision: link 3 with table", "collision").describe() == "collision: link 3 with table"
+    assert RobotError("z above 0.32 m", "workspace").describe() == "workspace: z above 0.32 m"
 
 
 def test_collect_records_the_true_mount(tmp_path, registry):

@@ -465,6 +465,33 @@ def _check_resumable(out: Path, cfg: CollectConfig) -> int:
     return n
 
 
+# what a resumed collection must share with the frames already written, besides the config (tolerance)
+_SAME_BUILD = (("image_hw", 0.0), ("K", 1e-9), ("T_e_c", 1e-9), ("T_e_c_true", 1e-9), ("T_w_e0_target", 1e-9),
+               ("T_w_e0", 1e-6))
+
+
+def _check_same_build(out: Path, meta: dict[str, Any]) -> None:
+    """ConfigError when the robot and scene built now are not those that made the frames in ``out``: another
+    scene or robot fingerprint (a changed scene YAML, mesh, texture or robot model under the same config), or
+    another reference pose, mount or intrinsics. Datasets written before fingerprints existed get the geometric
+    checks only."""
+    old = json.loads((out / "meta.json").read_text())
+    problems = []
+    for key in ("scene_fingerprint", "robot_fingerprint"):
+        if key in old and key in meta and old[key] != meta[key]:
+            problems.append(f"{key.split('_')[0]} fingerprint {old[key][:12]} -> {meta[key][:12]}")
+    for key, tol in _SAME_BUILD:
+        if key in old and key in meta:
+            a, b = np.asarray(old[key], dtype=np.float64), np.asarray(meta[key], dtype=np.float64)
+            if a.shape != b.shape:
+                problems.append(f"{key} differs (shape {a.shape} -> {b.shape})")
+            elif np.max(np.abs(a - b), initial=0.0) > tol:
+                problems.append(f"{key} differs (max |diff| {np.max(np.abs(a - b)):.3g})")
+    if problems:
+        raise ConfigError(f"{out}: its frames were collected with another robot or scene build "
+                          f"({'; '.join(problems)}) under the same config; choose a new --out folder")
+
+
 def _diff(a: Any, b: Any, prefix: str = "") -> list[str]:
     if isinstance(a, dict) and isinstance(b, dict):
         out: list[str] = []
@@ -589,6 +616,12 @@ class _Collector:
         true_T_w_c = robot.true_T_w_c()
         if true_T_w_c is not None:  # simulation: the mount the camera really has (hand–eye ground truth)
             meta["T_e_c_true"] = se3.inv(T_w_e0) @ true_T_w_c
+        for key, component in (("scene_fingerprint", self.scene), ("robot_fingerprint", robot)):
+            fingerprint = getattr(component, "fingerprint", None)  # optional: what the component was built from
+            if callable(fingerprint):
+                meta[key] = fingerprint()
+        if self.n_done:
+            _check_same_build(self.out, meta)
         from vgmvs import __version__
 
         meta["vgmvs_version"] = __version__
@@ -682,7 +715,7 @@ class _Collector:
             if not isinstance(exc, RobotError):
                 status = f"error: {type(exc).__name__}: {exc}"
                 raise
-            status = f"robot_error: {exc.reason}: {exc} (at t = {tau:.3f} s of {cfg.spiral.duration_s} s)"
+            status = f"robot_error: {exc.describe()} (at t = {tau:.3f} s of {cfg.spiral.duration_s} s)"
         finally:
             bar.close()
             n_frames = len(writer)

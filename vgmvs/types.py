@@ -30,6 +30,11 @@ class RobotError(RuntimeError):
         super().__init__(message)
         self.reason = reason
 
+    def describe(self) -> str:
+        """``reason: message``, without the reason twice when the message already starts with it."""
+        text = str(self)
+        return text if text.startswith(f"{self.reason}:") or text == self.reason else f"{self.reason}: {text}"
+
 
 # Why a run ended. "converged" is the only success; the others are non-convergence as data.
 REASONS = ("converged", "timeout", "estimator_failed", "unreachable", "collision", "workspace", "joint_limit")

@@ -117,6 +117,25 @@ class PybulletArm(Robot):
         self._sigma = 0.0
         self._history.append((self._t, T))
 
+    def fingerprint(self) -> str:
+        """SHA-1 of the arm as built: each joint's name, type, damping, friction, limits, axis and parent frame,
+        each link's mass, the TCP link and the nominal and true camera mounts. ``vgmvs collect`` refuses to
+        resume a dataset made by an arm with another fingerprint (a changed URDF or MDH table, say)."""
+        import hashlib
+
+        p, body, c = self._p, self.body, self.client
+        h = hashlib.sha1(type(self).__name__.encode())
+        for j in range(-1, p.getNumJoints(body, physicsClientId=c)):
+            values = [p.getDynamicsInfo(body, j, physicsClientId=c)[0]]
+            if j >= 0:
+                info = p.getJointInfo(body, j, physicsClientId=c)
+                h.update(info[1] + info[12] + bytes([info[2]]))
+                values += [*info[6:12], *info[13], *info[14], *info[15], info[16]]
+            h.update(np.round(np.asarray(values, dtype=np.float64), 7).tobytes())  # rounded: ulps vary by CPU
+        h.update(np.asarray([self.model.tcp_link], dtype=np.int64).tobytes())
+        h.update(np.round(np.concatenate([self._T_e_c.ravel(), self.T_e_c_true.ravel()]), 9).tobytes())
+        return h.hexdigest()
+
     # ----- to implement -----
     def _load(self, client: int, T_w_base: np.ndarray) -> int:
         raise NotImplementedError

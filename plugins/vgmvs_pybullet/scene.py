@@ -87,6 +87,27 @@ class PybulletScene(Scene):
             self._parent[b.name] = b.parent
         self._T_nominal = {b.name: self._resolve_body(b.name) for b in self._all_bodies}
 
+    def fingerprint(self) -> str:
+        """SHA-1 of the scene as resolved: the validated spec (defaults filled in), the bytes of the meshes and
+        image textures it names, and every body's nominal world pose (scatter included). ``vgmvs collect``
+        refuses to resume a dataset whose scene had another fingerprint."""
+        import hashlib
+        import json
+
+        from vgmvs_pybullet.textures import texture_file
+
+        h = hashlib.sha1(json.dumps(self.spec.model_dump(mode="json"), sort_keys=True).encode())
+        for b in [*self._all_bodies, *self.spec.held]:
+            if b.mesh:
+                h.update((self.base_dir / b.mesh).read_bytes())
+        for name in sorted(self.spec.textures):
+            t = self.spec.textures[name]
+            if t.kind == "image" and t.path:
+                h.update(texture_file(t, self.base_dir).read_bytes())
+        for name in sorted(self._T_nominal):  # rounded: the last bits of sin/cos may differ between CPUs
+            h.update(name.encode() + np.round(self._T_nominal[name], 7).tobytes())
+        return h.hexdigest()
+
     # ----- building -----
     def build(self, robot: Robot) -> None:
         from vgmvs_pybullet.arm import PybulletArm

@@ -47,7 +47,7 @@ def cmd_collect(args: argparse.Namespace) -> int:
                           extra_meta={"command": ["vgmvs", "collect", args.config, "--out", args.out,
                                                   *[f"--set={o}" for o in args.overrides]]})
     except RobotError as exc:  # before the sweep: the target itself cannot be taken
-        print(f"error: robot_error: {exc.reason}: {exc}", file=sys.stderr)
+        print(f"error: robot_error: {exc.describe()}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(f"\ninterrupted; what was written is kept. Resume with the same command: "
