@@ -297,13 +297,16 @@ def test_cli_bench_and_shipped_configs(tmp_path, capsys, registry):
     """`vgmvs bench` runs the shipped kinematic config; every shipped bench config parses."""
     from vgmvs.cli import main
 
+    (tmp_path / "pub").mkdir()
+    (tmp_path / "pub" / "fig3_kinematic_gone.png").write_bytes(b"a plot of a cell no longer drawn")
+    (tmp_path / "pub" / "notes.md").write_text("not the bench's: kept")
     rc = main(["bench", str(ROOT / "configs/bench/kinematic.yaml"), "--trials", "1", "--out", str(tmp_path / "k"),
                "--no-progress", "--publish", str(tmp_path / "pub")])
     assert rc == 0
     out = capsys.readouterr().out
     assert "| Kinematic |" in out and "trials run" in out
     assert {p.name for p in (tmp_path / "pub").iterdir()} == {"table.md", "table.csv", "README.md",
-                                                              "fig3_kinematic_large.png"}
+                                                              "fig3_kinematic_large.png", "notes.md"}
     assert main(["bench", str(ROOT / "configs/bench/kinematic.yaml"), "--out", str(tmp_path / "k")]) == 2
     shipped = sorted((ROOT / "configs/bench").glob("*.yaml"))
     assert {p.name for p in shipped} >= {"table1.yaml", "ci.yaml", "kinematic.yaml"}

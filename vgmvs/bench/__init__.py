@@ -95,6 +95,8 @@ def run_bench(config: BenchConfig | str | Path, out_dir: str | Path, *, trials: 
         dest = Path(publish)
         dest.mkdir(parents=True, exist_ok=True)
         guard = ("table_guard.md", "table_guard.csv") if bench.guard is not None else ()
+        for stale in sorted(set(p.name for p in dest.glob("fig3_*.png")) - set(written)):
+            (dest / stale).unlink()  # a plot of a cell this bench no longer draws: README.md no longer shows it
         for name in (*PUBLISHED, *guard, *written):
             shutil.copyfile(out / name, dest / name)
     errors = sum(1 for r in records.values() if r.get("reason") == "error")
