@@ -447,8 +447,8 @@ class PybulletArm(Robot):
     def _update_attached(self, T_w_e: np.ndarray) -> None:
         p = self._p
         for body, T_e_b in self._attached:
-            pos, quat = se3.to_pos_quat_xyzw(T_w_e @ T_e_b)  # scipy; only for held parts
-            p.resetBasePositionAndOrientation(body, pos.tolist(), quat.tolist(), physicsClientId=self.client)
+            pos, quat = fastrot.pos_quat_xyzw(T_w_e @ T_e_b)  # every physics substep: no scipy here
+            p.resetBasePositionAndOrientation(body, pos, quat, physicsClientId=self.client)
 
     def _check_contacts(self) -> None:
         """Raise RobotError("collision") for a contact deeper than the margin, or one pressing harder than

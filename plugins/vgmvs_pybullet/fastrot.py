@@ -31,6 +31,35 @@ def pose(position, q_xyzw) -> np.ndarray:
     return T
 
 
+def matrix_to_quat_xyzw(R) -> list[float]:
+    """(3, 3) rotation -> unit quaternion [x, y, z, w] with w >= 0 (Shepperd: the best-conditioned of the four
+    branches), as se3.matrix_to_quat_xyzw without scipy's per-call overhead."""
+    m00, m01, m02 = float(R[0][0]), float(R[0][1]), float(R[0][2])
+    m10, m11, m12 = float(R[1][0]), float(R[1][1]), float(R[1][2])
+    m20, m21, m22 = float(R[2][0]), float(R[2][1]), float(R[2][2])
+    tr = m00 + m11 + m22
+    if tr >= max(m00, m11, m22):
+        r = math.sqrt(1.0 + tr) * 2.0
+        q = [(m21 - m12) / r, (m02 - m20) / r, (m10 - m01) / r, 0.25 * r]
+    elif m00 >= m11 and m00 >= m22:
+        r = math.sqrt(1.0 + m00 - m11 - m22) * 2.0
+        q = [0.25 * r, (m01 + m10) / r, (m02 + m20) / r, (m21 - m12) / r]
+    elif m11 >= m22:
+        r = math.sqrt(1.0 + m11 - m00 - m22) * 2.0
+        q = [(m01 + m10) / r, 0.25 * r, (m12 + m21) / r, (m02 - m20) / r]
+    else:
+        r = math.sqrt(1.0 + m22 - m00 - m11) * 2.0
+        q = [(m02 + m20) / r, (m12 + m21) / r, 0.25 * r, (m10 - m01) / r]
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    sign = -1.0 if q[3] < 0 else 1.0
+    return [sign * v / n for v in q]
+
+
+def pos_quat_xyzw(T) -> tuple[list[float], list[float]]:
+    """(4, 4) pose -> (position [x, y, z], quaternion [x, y, z, w], w >= 0), as lists for PyBullet calls."""
+    return [float(T[0][3]), float(T[1][3]), float(T[2][3])], matrix_to_quat_xyzw(T)
+
+
 def rotvec(R: np.ndarray) -> np.ndarray:
     """SO(3) logarithm as a rotation vector; exact near 0, falls back to scipy near pi."""
     v = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
