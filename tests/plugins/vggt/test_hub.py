@@ -214,7 +214,8 @@ def test_error_gated_repo_without_and_with_a_token(failing_download, monkeypatch
 
 
 def test_error_no_such_file_lists_the_checkpoints(failing_download, monkeypatch):
-    failing_download(_http_error(hf_errors.RemoteEntryNotFoundError, 404))
+    # RemoteEntryNotFoundError since huggingface_hub 1.0; EntryNotFoundError itself before
+    failing_download(_http_error(getattr(hf_errors, "RemoteEntryNotFoundError", hf_errors.EntryNotFoundError), 404))
     files = ["README.md", "vggt_omega_1b_512.pt", "vggt_omega_1b_256_text.pt", "x/extra.safetensors", "config.json"]
 
     class Api:
