@@ -4,6 +4,8 @@
 data:
   tasks:
     ram_insertion: configs/ram_insertion_oracle.yaml  # the scene and robot (camera, tool) of the task
+    cable_picking: configs/cable_picking_oracle.yaml
+    cable_insertion: configs/cable_insertion_oracle.yaml
   seed: 0
   shards_per_task: 24
   views_per_shard: 500

@@ -107,6 +107,8 @@ class StandInTrainConfig(_Strict):
     grad_clip: float = Field(1.0, gt=0)
     p_identity: float = Field(0.05, ge=0, le=1)  # current = reference, label identity
     p_swap: float = Field(0.5, ge=0, le=1)  # current first: trains f(I, I0) for symmetric inference
+    p_rotation: float = Field(0.0, ge=0, le=1)  # synthetic pure rotations of the reference (rotation_views.py)
+    r_rotation_deg: tuple[float, float] = (0.02, 20.0)  # their angle, log-uniform
     eps_point_mm: tuple[float, float] = (20.0, 0.3)  # ε of the point term, annealed log-linearly start -> end
     eps_rot_deg: tuple[float, float] = (3.0, 0.3)  # ε of the rotation term
     anneal_fraction: float = Field(0.7, gt=0, le=1)  # share of the budget over which ε anneals

@@ -56,6 +56,7 @@ class TaskViews:
         z = depth[v[pick], u[pick]]
         pts = np.stack([(u[pick] - K[0, 2]) / K[0, 0] * z, (v[pick] - K[1, 2]) / K[1, 1] * z, z], axis=1)
         self.points = (pts / self.scale).astype(np.float32)
+        self.rotations = None  # a RotationViews of the task's rig, when pure-rotation samples are drawn
 
     def __len__(self) -> int:
         return len(self.images)
@@ -75,14 +76,26 @@ def paste_occluders(x, rng: np.random.Generator, p: float) -> None:
         x[b, 1, :, y0:y0 + bh, x0:x0 + bw] = colour
 
 
-def make_batch(tasks: list[TaskViews], rng: np.random.Generator, batch: int, p_identity: float, p_swap: float):
-    """(images B,2,h,w,3 uint8, swapped B bool, R B,3,3, t B,3, points B,P,3) — reference first unless swapped."""
+def make_batch(tasks: list[TaskViews], rng: np.random.Generator, batch: int, p_identity: float, p_swap: float,
+               p_rotation: float = 0.0, r_rotation_deg: tuple[float, float] = (0.02, 20.0)):
+    """(images B,2,h,w,3 uint8, swapped B bool, R B,3,3, t B,3, points B,P,3) — reference first unless swapped.
+
+    With ``p_rotation`` (tasks with ``rotations`` set) a sample is a synthetic pure rotation of the reference
+    camera (``rotation_views.py``), label T_c_c0 = (R_c0_c^T, 0)."""
+    from vgmvs_pretrain.datagen import resize_like_estimator
+    from vgmvs_pretrain.rotation_views import sample_rotation
+
     which = rng.integers(0, len(tasks), batch)
     imgs, R, t, pts = [], [], [], []
     for k in which:
         task = tasks[k]
-        if rng.random() < p_identity:
+        u = rng.random()
+        if u < p_identity:
             cur, Rk, tk = task.reference, np.eye(3, dtype=np.float32), np.zeros(3, np.float32)
+        elif u < p_identity + p_rotation and task.rotations is not None:
+            R_c0_c = sample_rotation(rng, r_rotation_deg)
+            cur = resize_like_estimator(task.rotations.image(R_c0_c), task.reference.shape[:2])
+            Rk, tk = R_c0_c.T.astype(np.float32), np.zeros(3, np.float32)
         else:
             i = int(rng.integers(0, len(task)))
             cur, Rk, tk = task.images[i], task.R[i], task.t[i]
@@ -114,9 +127,12 @@ def predict_T_c_c0(torch, model, reference: np.ndarray, currents: np.ndarray, sy
     enc2 = model.predict_pose_enc(model.aggregate(x.flip(1), pose_only=True))[:, 1]
     R2, t2 = decode_T_c_c0(enc2, torch.ones(len(enc2), dtype=torch.bool))
     R2, t2 = R2.double().numpy(), t2.double().numpy()
-    out_R, out_t = np.empty_like(R), (t + t2) / 2
-    for n in range(len(R)):  # the rotation midpoint: R2 · exp(log(R2ᵀ R) / 2)
-        out_R[n] = R2[n] @ se3.rotvec_to_matrix(se3.matrix_to_rotvec(R2[n].T @ R[n]) / 2)
+    from vgmvs_vggt.symmetric import symmetric_mean  # the estimator's own average (symmetric: true)
+
+    out_R, out_t = np.empty_like(R), np.empty_like(t)
+    for n in range(len(R)):
+        T = symmetric_mean(se3.make(R[n], t[n]), se3.make(R2[n], t2[n]))
+        out_R[n], out_t[n] = T[:3, :3], T[:3, 3]
     return out_R, out_t
 
 
@@ -174,6 +190,14 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     torch.manual_seed(tc.seed)
     out_dir.mkdir(parents=True, exist_ok=True)
     tasks = [TaskViews(data_dir / "train" / name, cfg.data.shards_per_task, tc.points) for name in cfg.data.tasks]
+    rigs = []
+    if tc.p_rotation > 0:
+        from vgmvs_pretrain.rotation_views import RotationViews
+        from vgmvs_pretrain.scene_rig import TaskSceneRig
+
+        for task, run_config in zip(tasks, cfg.data.tasks.values()):
+            rigs.append(TaskSceneRig(run_config))
+            task.rotations = RotationViews(rigs[-1])
     val = [TaskViews(data_dir / "val" / name, cfg.val_shards_per_task, tc.points) for name in cfg.data.tasks]
     if tc.init is not None:
         model = load_checkpoint(tc.init, preset_name=tc.preset)
@@ -221,7 +245,8 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
         eps_r = _anneal(tc.eps_rot_deg, frac / tc.anneal_fraction)
         for group in opt.param_groups:
             group["lr"] = lr
-        imgs, swapped, R, t, pts = make_batch(tasks, rng, tc.batch_size, tc.p_identity, tc.p_swap)
+        imgs, swapped, R, t, pts = make_batch(tasks, rng, tc.batch_size, tc.p_identity, tc.p_swap, tc.p_rotation,
+                                              tc.r_rotation_deg)
         x = to_input(torch, imgs)
         x = photometric_jitter(torch, x, rng)
         paste_occluders(x, rng, tc.p_occluder)
@@ -250,6 +275,8 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
                       f"r rel by bin {np.round(r['r_rel_by_bin'], 2)}")
             last_eval = elapsed
     bar.close()
+    for rig in rigs:
+        rig.close()
     save_checkpoint()
     final = log_eval()
     final["symmetric"] = evaluate(torch, model, val, tc.eval_views, symmetric=True)

@@ -151,3 +151,18 @@ def test_scene_data_is_seeded_resumable_and_trains(tmp_path, monkeypatch):
     assert second["steps"] > first["steps"]  # resumed, not restarted
     lines = (tmp_path / "run" / "eval_log.jsonl").read_text().splitlines()
     assert len(lines) >= 3 and len(json.loads(lines[-1])["t_rel_by_bin"]) == 6
+
+
+def test_pure_rotation_views_match_direct_renders(rig):
+    from vgmvs_pretrain.engine_bench import compare
+    from vgmvs_pretrain.rotation_views import RotationViews, sample_rotation
+
+    views = RotationViews(rig)
+    rng = np.random.default_rng(4)
+    rotations = [sample_rotation(rng, (1.0, 15.0)) for _ in range(5)]
+    made = [views.image(R) for R in rotations]
+    direct = [rig.render(rig.T_w_c0 @ se3.make(R))[0] for R in rotations]
+    assert compare(made, direct)["mean_abs_diff"] < 6.0
+    # the transposed rotation (a convention error) would not match
+    wrong = [views.image(R.T) for R in rotations]
+    assert compare(wrong, direct)["mean_abs_diff"] > compare(made, direct)["mean_abs_diff"] + 2.0
