@@ -97,10 +97,13 @@ def format_validation_error(source: str, prefix: str, err: ValidationError) -> s
     lines = []
     for e in err.errors():
         path = ".".join(str(p) for p in (prefix, *e["loc"]) if p != "")
+        where = f"{source}: {path}" if path else source
         if e["type"] == "extra_forbidden":
-            lines.append(f"{source}: {path}: unknown field")
-        else:
-            lines.append(f"{source}: {path}: {e['msg']} (got {e.get('input')!r})")
+            lines.append(f"{where}: unknown field")
+            continue
+        msg = e["msg"].removeprefix("Value error, ")  # a validator's own message says what is wrong
+        got = repr(e.get("input"))
+        lines.append(f"{where}: {msg}" + (f" (got {got})" if len(got) <= 80 else ""))  # not a whole section
     return "\n".join(lines)
 
 

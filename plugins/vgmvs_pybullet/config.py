@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from vgmvs.poseconfig import PoseSpec
 
@@ -100,11 +100,16 @@ class PybulletSceneConfig(BaseModel):
     def _one_source(self) -> PybulletSceneConfig:
         if (self.name is None) == (self.path is None):
             raise ValueError("give exactly one of scene.name (a bundled scene) or scene.path (a YAML file)")
-        if self.name is not None:
+        return self
+
+    @field_validator("name")
+    @classmethod
+    def _bundled(cls, name: str | None) -> str | None:
+        if name is not None:
             from vgmvs_pybullet.scene_spec import bundled_scenes
 
             known = bundled_scenes()
-            if self.name not in known:
-                raise ValueError(f"no bundled scene {self.name!r}; bundled: {', '.join(known) or '(none)'}; "
+            if name not in known:
+                raise ValueError(f"no bundled scene {name!r}; bundled: {', '.join(known) or '(none)'}; "
                                  "or set scene.path to your own scene YAML")
-        return self
+        return name

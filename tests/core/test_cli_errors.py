@@ -64,7 +64,7 @@ def _cases(tmp: Path) -> dict[str, tuple[list[str], str]]:
         "--set without =": (["validate", str(KINEMATIC), "--set", "loop.rate_hz"], "loop.rate_hz"),
         "unknown bundled config name": (["run", "ram_insertoin_oracle", "--out", str(tmp / "r")],
                                         "ram_insertoin_oracle"),
-        "unknown bundled scene": (["validate", str(ORACLE), "--set", "scene.name=ram_insertoin"], "scene"),
+        "unknown bundled scene": (["validate", str(ORACLE), "--set", "scene.name=ram_insertoin"], "scene.name"),
         "scene YAML: body with a missing parent": (
             ["run", str(ORACLE), "--set", "scene.name=null", "--set", f"scene.path={scene_yaml}",
              "--out", str(tmp / "r")], "no_such_body"),
