@@ -17,6 +17,17 @@ data:
   t_approach_m: [0.02, 0.32]
   r_approach_deg: [0.1, 32.0]
 val_shards_per_task: 2
+extra_data:
+  orbit:  # dense near-goal views: 70 % orbits (tilt about a pivot on the optical axis), 30 % local <= 2 cm / 3 deg
+    seed: 1
+    shards_per_task: 12
+    views_per_shard: 500
+    p_orbit: 0.7
+    p_approach: 0.0
+    t_local_m: [0.0002, 0.02]
+    r_local_deg: [0.02, 3.0]
+    t_orbit_m: [0.0003, 0.03]
+    r_orbit_deg: [0.02, 1.0]
 train:
   init: models/vggt_omega_small_sim/model.safetensors
   batch_size: 24

@@ -99,7 +99,10 @@ def _stand_in_data(cfg, data_dir: Path, workers: int) -> dict:
     val_cfg = cfg.data.model_copy(update={"seed": cfg.data.seed + VAL_SEED_OFFSET,
                                           "shards_per_task": cfg.val_shards_per_task})
     val = generate(val_cfg, data_dir / "val", workers)
-    return {"train": train, "val": val}
+    report = {"train": train, "val": val}
+    for name, extra in cfg.extra_data.items():  # same tasks as the main set, their own sampler settings
+        report[name] = generate(extra.model_copy(update={"tasks": cfg.data.tasks}), data_dir / name, workers)
+    return report
 
 
 def cmd_scene_data(args) -> int:

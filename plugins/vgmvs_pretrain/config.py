@@ -91,6 +91,9 @@ class SceneDataConfig(_Strict):
     t_approach_m: tuple[float, float] = (0.02, 0.32)  # approach distance, log-uniform (large starts: 15-30 cm)
     r_approach_deg: tuple[float, float] = (0.1, 32.0)  # rotation after look-at, log-uniform (large: 15-30 deg)
     min_camera_height_m: float = 0.0  # views with the camera below this world z are redrawn
+    p_orbit: float = Field(0.0, ge=0, le=1)  # share of orbit views (tilt about a pivot on the optical axis)
+    t_orbit_m: tuple[float, float] = (0.0003, 0.03)  # how far an orbit moves the camera, log-uniform
+    r_orbit_deg: tuple[float, float] = (0.02, 1.0)  # extra rotation after the orbit, log-uniform
 
 
 class StandInTrainConfig(_Strict):
@@ -125,6 +128,9 @@ class StandInTrainConfig(_Strict):
 class StandInConfig(_Strict):
     data: SceneDataConfig = SceneDataConfig()
     val_shards_per_task: int = Field(2, ge=1)  # held-out views: the same sampler with seed + 1_000_003
+    # more training view sets with their own sampler settings (e.g. dense near-goal orbits), rendered into
+    # data/<name>/<task>/ for the same tasks and added to the training views
+    extra_data: dict[str, SceneDataConfig] = {}
     train: StandInTrainConfig = StandInTrainConfig()
 
 

@@ -77,13 +77,15 @@ def generate_task_shards(task_index: int, run_config: str, cfg, task_dir: Path, 
     rig = TaskSceneRig(run_config)
     try:
         write_reference(rig, task_dir, tuple(cfg.model_hw))
+        with np.load(task_dir / "reference.npz") as z:
+            scale = float(z["scale"])
         bar = tqdm(total=len(todo) * cfg.views_per_shard, desc=f"{task_dir.name} views", unit="view",
                    disable=not progress, smoothing=0.05)
         for k in todo:
             rng = np.random.default_rng([cfg.seed, task_index, k])
             poses, images = [], []
             while len(poses) < cfg.views_per_shard:
-                T_w_c = sample_offset_view(rig.T_w_c0, rig.look_at, rng, cfg)
+                T_w_c = sample_offset_view(rig.T_w_c0, rig.look_at, rng, cfg, scale)
                 if T_w_c[2, 3] < cfg.min_camera_height_m:
                     continue  # below the table top: no robot goes there
                 rgb, _ = rig.render(T_w_c)

@@ -47,9 +47,7 @@ class TaskViews:
                 poses.append(z["T_w_c"])
         self.images = np.concatenate(images)
         self.T_w_c = np.concatenate(poses)
-        T_c_c0 = np.linalg.inv(self.T_w_c) @ self.T_w_c0
-        self.R = T_c_c0[:, :3, :3].astype(np.float32)
-        self.t = (T_c_c0[:, :3, 3] / self.scale).astype(np.float32)
+        self._label()
         # the reference's scene points (not the tool's), scale-normalised, in the reference camera
         v, u = np.nonzero(~tool)
         pick = np.random.default_rng(seed).choice(len(v), size=min(n_points, len(v)), replace=False)
@@ -57,6 +55,27 @@ class TaskViews:
         pts = np.stack([(u[pick] - K[0, 2]) / K[0, 0] * z, (v[pick] - K[1, 2]) / K[1, 1] * z, z], axis=1)
         self.points = (pts / self.scale).astype(np.float32)
         self.rotations = None  # a RotationViews of the task's rig, when pure-rotation samples are drawn
+
+    def _label(self) -> None:
+        T_c_c0 = np.linalg.inv(self.T_w_c) @ self.T_w_c0
+        self.R = T_c_c0[:, :3, :3].astype(np.float32)
+        self.t = (T_c_c0[:, :3, 3] / self.scale).astype(np.float32)
+
+    def add_views(self, task_dir: Path) -> int:
+        """Append every shard of another view set of this task (same reference); returns the views added."""
+        with np.load(task_dir / "reference.npz") as z:
+            if not np.allclose(z["T_w_c0"], self.T_w_c0) or not np.array_equal(z["image"], self.reference):
+                raise ValueError(f"{task_dir}: its reference is not this task's reference")
+        added = 0
+        for path in sorted(task_dir.glob("shard_*.npz")):
+            if path.name.endswith(".tmp.npz"):
+                continue
+            with np.load(path) as z:
+                self.images = np.concatenate([self.images, z["images"]])
+                self.T_w_c = np.concatenate([self.T_w_c, z["T_w_c"]])
+                added += len(z["images"])
+        self._label()
+        return added
 
     def __len__(self) -> int:
         return len(self.images)
@@ -190,6 +209,9 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     torch.manual_seed(tc.seed)
     out_dir.mkdir(parents=True, exist_ok=True)
     tasks = [TaskViews(data_dir / "train" / name, cfg.data.shards_per_task, tc.points) for name in cfg.data.tasks]
+    for extra in cfg.extra_data:
+        for task, name in zip(tasks, cfg.data.tasks):
+            print(f"{name}: {task.add_views(data_dir / extra / name)} views from {extra}/")
     rigs = []
     if tc.p_rotation > 0:
         from vgmvs_pretrain.rotation_views import RotationViews
