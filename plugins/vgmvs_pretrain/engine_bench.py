@@ -2,8 +2,9 @@
 
 Candidates, each producing the model input (128x160 after the estimator's resize) of a near-goal view of a
 task scene, tool composited: the free-camera rig with TinyRenderer (what the loop's camera uses), the same rig
-with EGL, and keyframe synthesis (``synth.py``) from 2x TinyRenderer keyframes. Image differences are
-measured against the direct TinyRenderer render of the same pose, on the same poses for every candidate.
+with EGL, keyframe synthesis (``synth.py``) from 2x TinyRenderer keyframes, and — for pure rotations only —
+the homography views of ``rotation_views.py``. Image differences are measured against the direct TinyRenderer
+render of the same pose, on the same poses for every candidate.
 """
 
 from __future__ import annotations
@@ -92,6 +93,15 @@ def run(run_config: str, n_views: int = 200, seed: int = 0) -> dict:
 
     synthetic, report["synth_ms"] = _timed(synthesised, poses)
     report["synth_vs_tiny"] = compare(synthetic, tiny)
+
+    from vgmvs_pretrain.rotation_views import RotationViews, sample_rotation
+
+    rotations = RotationViews(rig)
+    rng = np.random.default_rng(seed)
+    turns = [sample_rotation(rng, (0.02, 20.0)) for _ in range(n_views)]
+    turned, report["rotation_synth_ms"] = _timed(lambda R: resize_like_estimator(rotations.image(R), hw), turns)
+    turned_direct, report["rotation_tiny_ms"] = _timed(direct, [rig.T_w_c0 @ se3.make(R) for R in turns])
+    report["rotation_synth_vs_tiny"] = compare(turned, turned_direct)
     rig.close()
     egl_rig = TaskSceneRig(run_config, ["robot.camera.renderer=egl"])
     report["egl_active"] = egl_rig.camera.renderer == "egl"
