@@ -159,6 +159,14 @@ def cmd_scene_loop(args) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    from vgmvs_pretrain.checkpoint import export_weights
+
+    info = export_weights(Path(args.checkpoint), Path(args.out), args.preset)
+    print(f"{args.out}: the model of {args.checkpoint} at step {info['step']} ({info['train_minutes']:.1f} min)")
+    return 0
+
+
 def cmd_engine_bench(args) -> int:
     from vgmvs_pretrain.engine_bench import run
 
@@ -216,6 +224,11 @@ def register(subparsers) -> None:
     q.add_argument("--symmetric", action="store_true", help="average f(I0, I) with f(I, I0)^-1")
     q.add_argument("--json", default=None, help="also write the report (with every trial) to this file")
     q.set_defaults(func=cmd_scene_loop)
+    q = sub.add_parser("export", help="the model of a training checkpoint.pt as a .safetensors weights file")
+    q.add_argument("checkpoint", help="checkpoint.pt of a pretrain run")
+    q.add_argument("--out", required=True, help="weights file to write (.safetensors)")
+    q.add_argument("--preset", default="vggt_omega_small", help="preset recorded in the file's metadata")
+    q.set_defaults(func=cmd_export)
     q = sub.add_parser("engine-bench", help="time the data-engine candidates (TinyRenderer, EGL, keyframe synthesis)")
     q.add_argument("run_config", nargs="?", default="configs/ram_insertion_oracle.yaml",
                    help="run config whose scene and robot are rendered")

@@ -14,13 +14,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import time
 from pathlib import Path
 
 import numpy as np
 
 from vgmvs import se3
+from vgmvs_pretrain import checkpoint
 from vgmvs_pretrain.scene_data import shard_file
 
 T_BINS_MM = (0.2, 1, 3, 10, 30, 100, 320)
@@ -228,21 +228,11 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     model.train()
     opt = torch.optim.AdamW(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
     rng = np.random.default_rng(tc.seed)
-    step, elapsed = 0, 0.0
     ckpt = out_dir / "checkpoint.pt"
-    if ckpt.exists():
-        state = torch.load(ckpt, map_location="cpu", weights_only=False)
-        model.load_state_dict(state["model"])
-        opt.load_state_dict(state["optimizer"])
-        rng.bit_generator.state = state["rng"]
-        step, elapsed = state["step"], state["elapsed_s"]
-        print(f"resuming from {ckpt} at step {step} ({elapsed / 60:.1f} min trained)")
+    step, elapsed = checkpoint.resume(ckpt, model, opt, rng)
 
     def save_checkpoint() -> None:
-        tmp = ckpt.with_suffix(".tmp")
-        torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "rng": rng.bit_generator.state,
-                    "step": step, "elapsed_s": elapsed}, tmp)
-        os.replace(tmp, ckpt)
+        checkpoint.save(ckpt, model, opt, rng, step, elapsed)
 
     def log_eval() -> dict:
         result = {"step": step, "minutes": elapsed / 60.0, **evaluate(torch, model, val, tc.eval_views)}

@@ -1,0 +1,43 @@
+"""Resumable training state: model, optimiser, RNG, step and training time in one atomically written file."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+
+def resume(path: Path, model, optimizer, rng: np.random.Generator) -> tuple[int, float]:
+    """Load ``path`` into model, optimiser and rng when it exists; return (step, elapsed seconds)."""
+    import torch
+
+    if not path.exists():
+        return 0, 0.0
+    state = torch.load(path, map_location="cpu", weights_only=False)  # our own file: optimiser state and RNG
+    model.load_state_dict(state["model"])
+    optimizer.load_state_dict(state["optimizer"])
+    rng.bit_generator.state = state["rng"]
+    print(f"resuming from {path} at step {state['step']} ({state['elapsed_s'] / 60:.1f} min trained)")
+    return state["step"], state["elapsed_s"]
+
+
+def save(path: Path, model, optimizer, rng: np.random.Generator, step: int, elapsed_s: float) -> None:
+    """Write the state atomically: an interrupted save never leaves a half-written checkpoint."""
+    import torch
+
+    tmp = path.with_suffix(".tmp")
+    torch.save({"model": model.state_dict(), "optimizer": optimizer.state_dict(), "rng": rng.bit_generator.state,
+                "step": step, "elapsed_s": elapsed_s}, tmp)
+    os.replace(tmp, path)
+
+
+def export_weights(checkpoint: Path, out: Path, preset: str) -> dict:
+    """The model of a training checkpoint as a ``.safetensors`` weights file (official key names)."""
+    import torch
+    from safetensors.torch import save_file
+
+    state = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    save_file({k: v.contiguous() for k, v in state["model"].items()}, str(out),
+              metadata={"preset": preset, "variant": "vggt_omega", "steps": str(state["step"])})
+    return {"step": state["step"], "train_minutes": state["elapsed_s"] / 60.0}
