@@ -159,6 +159,26 @@ def cmd_scene_loop(args) -> int:
     return 0
 
 
+def cmd_scene_curve(args) -> int:
+    """The learning curve of a stand-in run (its eval_log.jsonl) as a markdown table."""
+    rows = [json.loads(line) for line in (Path(args.run) / "eval_log.jsonl").read_text().splitlines() if line]
+    if not rows:
+        print(f"error: {args.run}/eval_log.jsonl holds no evaluation yet")
+        return 2
+    t_bins, r_bins = rows[0]["t_bins_mm"], rows[0]["r_bins_deg"]
+    t_head = " / ".join(f"{a:g}-{b:g}" for a, b in zip(t_bins[:-1], t_bins[1:]))
+    r_head = " / ".join(f"{a:g}-{b:g}" for a, b in zip(r_bins[:-1], r_bins[1:]))
+    print(f"| step | min | rel. t error by translation bin ({t_head} mm) | rel. R error by angle bin ({r_head} deg) "
+          "| median e_t (mm) | median e_R (deg) | identity pair (mm / deg) |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        t = " / ".join(f"{v:.2f}" for v in r["t_rel_by_bin"])
+        q = " / ".join(f"{v:.2f}" for v in r["r_rel_by_bin"])
+        print(f"| {r['step']} | {r['minutes']:.0f} | {t} | {q} | {r['t_err_mm_median']:.2f} | "
+              f"{r['r_err_deg_median']:.2f} | {r['identity_t_mm']:.2f} / {r['identity_r_deg']:.2f} |")
+    return 0
+
+
 def cmd_export(args) -> int:
     from vgmvs_pretrain.checkpoint import export_weights
 
@@ -224,6 +244,9 @@ def register(subparsers) -> None:
     q.add_argument("--symmetric", action="store_true", help="average f(I0, I) with f(I, I0)^-1")
     q.add_argument("--json", default=None, help="also write the report (with every trial) to this file")
     q.set_defaults(func=cmd_scene_loop)
+    q = sub.add_parser("scene-curve", help="a stand-in run's held-out error per bin over training (markdown)")
+    q.add_argument("run", help="the run folder (holds eval_log.jsonl)")
+    q.set_defaults(func=cmd_scene_curve)
     q = sub.add_parser("export", help="the model of a training checkpoint.pt as a .safetensors weights file")
     q.add_argument("checkpoint", help="checkpoint.pt of a pretrain run")
     q.add_argument("--out", required=True, help="weights file to write (.safetensors)")
