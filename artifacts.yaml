@@ -15,3 +15,20 @@
     vgmvs collect configs/collect/{scene}.yaml --out data/{scene}
     && vgmvs adapt configs/adapt/finetune_vggt_omega_small.yaml --dataset data/{scene}
     --out artifacts/{scene}/finetune.safetensors
+- path: models/vggt_omega_small_scenes/model.safetensors
+  made_by: >-
+    vgmvs pretrain scene-train configs/pretrain/vggt_omega_small_scenes.yaml --out runs/standin
+    && vgmvs pretrain export runs/standin/checkpoint.pt --out models/vggt_omega_small_scenes/model.safetensors
+    (the bundled file took four stages: models/vggt_omega_small_scenes/MODEL_CARD.md)
+- path: artifacts/{scene}/standin/sim3.json
+  made_by: >-
+    vgmvs collect configs/collect/{scene}.yaml --out data/{scene} --set capture.thin=18 --set capture.control_hz=60
+    && vgmvs adapt configs/adapt/sim3_vggt_omega_small.yaml --dataset data/{scene}
+    --set estimator.checkpoint=models/vggt_omega_small_scenes/model.safetensors
+    --out artifacts/{scene}/standin/sim3.json
+- path: artifacts/{scene}/standin/finetune.safetensors
+  made_by: >-
+    vgmvs collect configs/collect/{scene}.yaml --out data/{scene} --set capture.thin=18 --set capture.control_hz=60
+    && vgmvs adapt configs/adapt/finetune_vggt_omega_small_cpu.yaml --dataset data/{scene}
+    --set estimator.checkpoint=models/vggt_omega_small_scenes/model.safetensors
+    --out artifacts/{scene}/standin/finetune.safetensors

@@ -32,7 +32,7 @@ methods:
       threads: 1
     adapter:
       type: sim3
-      path: artifacts/{task}/sim3.json
+      path: artifacts/{task}/standin/sim3.json
     controller:
       type: pbvs
   vgmvs_ft:
@@ -41,7 +41,7 @@ methods:
     estimator: *standin
     adapter:
       type: finetune
-      path: artifacts/{task}/finetune.safetensors
+      path: artifacts/{task}/standin/finetune.safetensors
     controller:
       type: pbvs
 tasks:
