@@ -116,13 +116,20 @@ def cmd_scene_data(args) -> int:
 
 
 def cmd_scene_train(args) -> int:
+    from vgmvs_adapters.train import init_distributed
+
     from vgmvs_pretrain.config import load_stand_in_config
     from vgmvs_pretrain.scene_train import train
 
     cfg = load_stand_in_config(args.config, args.overrides)
     out = Path(args.out)
-    _stand_in_data(cfg, out / "data", args.workers)
+    dist = init_distributed(cfg.train.backend)  # under torchrun rank 0 renders, the others wait
+    if dist.main:
+        _stand_in_data(cfg, out / "data", args.workers)
+    dist.barrier()
     summary = train(cfg, out / "data", out)
+    if not dist.main:
+        return 0
     print(json.dumps(summary["held_out"], indent=2))
     print(f"weights: {out / 'model.safetensors'}")
     return 0

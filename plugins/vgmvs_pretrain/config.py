@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field
@@ -123,6 +124,7 @@ class StandInTrainConfig(_Strict):
     eval_minutes: float = Field(6.0, gt=0)
     eval_views: int = Field(1000, ge=1)
     threads: int | None = Field(2, ge=1)
+    backend: Literal["auto", "gloo", "nccl"] = "auto"  # torchrun process group (auto: nccl on CUDA, else gloo)
 
 
 class StandInConfig(_Strict):

@@ -6,8 +6,10 @@ paper's adaptation (sim3 or the camera-head fine-tune) makes it metric. Pairs ar
 estimator does, or current-first (``p_swap``; the label is then the inverse) so symmetric inference is trained.
 
 Checkpoints (model, optimiser, RNG, step, elapsed time) are written atomically every ``checkpoint_minutes``;
-rerunning the same command resumes. ``train_log.csv`` has the loss per step, ``eval_log.jsonl`` the held-out
-error per magnitude bin at every evaluation (the learning curve).
+rerunning the same command resumes. Under ``torchrun`` (WORLD_SIZE > 1) each process draws its share of the
+global batch and torch's DistributedDataParallel averages the gradients; rank 0 logs, evaluates and saves.
+``train_log.csv`` has the loss per step, ``eval_log.jsonl`` the held-out error per magnitude bin at every
+evaluation (the learning curve).
 """
 
 from __future__ import annotations
@@ -188,6 +190,34 @@ def evaluate(torch, model, val: list[TaskViews], limit: int, symmetric: bool = F
     return out
 
 
+class _PoseStep:
+    """The training forward as one module call, so DistributedDataParallel can wrap it."""
+
+    def __new__(cls, model):
+        import torch
+
+        class PoseStep(torch.nn.Module):
+            def __init__(self, inner) -> None:
+                super().__init__()
+                self.inner = inner
+
+            def forward(self, x):
+                return self.inner.predict_pose_enc(self.inner.aggregate(x, pose_only=True))
+
+        return PoseStep(model)
+
+
+def _rank_spread(torch, model, dist) -> dict:
+    """How far the ranks' weights are apart (0 when data parallelism kept them in step)."""
+    spread = 0.0
+    for p in model.parameters():
+        hi, lo = p.detach().clone(), p.detach().clone()
+        torch.distributed.all_reduce(hi, op=torch.distributed.ReduceOp.MAX)
+        torch.distributed.all_reduce(lo, op=torch.distributed.ReduceOp.MIN)
+        spread = max(spread, float((hi - lo).abs().max()))
+    return {"world_size": dist.world, "max_abs_diff_across_ranks": spread}
+
+
 def _anneal(pair: tuple[float, float], progress: float) -> float:
     start, end = pair
     return float(math.exp(math.log(start) + (math.log(end) - math.log(start)) * min(1.0, progress)))
@@ -198,6 +228,7 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     import torch
     from safetensors.torch import save_file
     from tqdm import tqdm
+    from vgmvs_adapters.train import init_distributed
     from vgmvs_vggt import build_model, init_random_weights, load_checkpoint, preset
 
     from vgmvs_pretrain.scene_loss import stand_in_loss
@@ -207,6 +238,10 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     if tc.threads:
         torch.set_num_threads(tc.threads)
     torch.manual_seed(tc.seed)
+    dist = init_distributed(tc.backend)  # a plain process unless launched by torchrun
+    if tc.batch_size % dist.world:
+        raise ValueError(f"train.batch_size {tc.batch_size} is not divisible by the {dist.world} processes")
+    local_batch = tc.batch_size // dist.world
     out_dir.mkdir(parents=True, exist_ok=True)
     tasks = [TaskViews(data_dir / "train" / name, cfg.data.shards_per_task, tc.points) for name in cfg.data.tasks]
     for extra in cfg.extra_data:
@@ -227,28 +262,39 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
         model = init_random_weights(build_model(preset(tc.preset)), seed=tc.seed)
     model.train()
     opt = torch.optim.AdamW(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
-    rng = np.random.default_rng(tc.seed)
+    rng = np.random.default_rng([tc.seed, dist.rank] if dist.enabled else tc.seed)
     ckpt = out_dir / "checkpoint.pt"
     step, elapsed = checkpoint.resume(ckpt, model, opt, rng)
+    if dist.enabled and dist.rank > 0:  # the checkpoint holds rank 0's stream: the others draw their own
+        rng = np.random.default_rng([tc.seed, dist.rank, step])
+    pose_step = _PoseStep(model)
+    if dist.enabled:
+        from torch.nn.parallel import DistributedDataParallel
+
+        pose_step = DistributedDataParallel(pose_step, find_unused_parameters=True)
 
     def save_checkpoint() -> None:
-        checkpoint.save(ckpt, model, opt, rng, step, elapsed)
+        if dist.main:
+            checkpoint.save(ckpt, model, opt, rng, step, elapsed)
 
     def log_eval() -> dict:
+        if not dist.main:
+            return {}
         result = {"step": step, "minutes": elapsed / 60.0, **evaluate(torch, model, val, tc.eval_views)}
         with open(out_dir / "eval_log.jsonl", "a") as f:
             f.write(json.dumps(result) + "\n")
         return result
 
     log_path = out_dir / "train_log.csv"
-    if not log_path.exists():
+    if dist.main and not log_path.exists():
         log_path.write_text("step,elapsed_s,lr,eps_point_mm,eps_rot_deg,loss,point,rot,qnorm\n")
     budget = tc.time_budget_min * 60.0
     scale = float(np.mean([t.scale for t in tasks]))
     last_ckpt, last_eval = elapsed, elapsed
     if step == 0:
         log_eval()
-    bar = tqdm(total=round(budget), initial=round(elapsed), desc="stand-in", unit="s", disable=not progress)
+    bar = tqdm(total=round(budget), initial=round(elapsed), desc="stand-in", unit="s",
+               disable=not (progress and dist.main))
     while elapsed < budget:
         t0 = time.perf_counter()
         frac = elapsed / budget
@@ -257,12 +303,12 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
         eps_r = _anneal(tc.eps_rot_deg, frac / tc.anneal_fraction)
         for group in opt.param_groups:
             group["lr"] = lr
-        imgs, swapped, R, t, pts = make_batch(tasks, rng, tc.batch_size, tc.p_identity, tc.p_swap, tc.p_rotation,
+        imgs, swapped, R, t, pts = make_batch(tasks, rng, local_batch, tc.p_identity, tc.p_swap, tc.p_rotation,
                                               tc.r_rotation_deg)
         x = to_input(torch, imgs)
         x = photometric_jitter(torch, x, rng)
         paste_occluders(x, rng, tc.p_occluder)
-        enc = model.predict_pose_enc(model.aggregate(x, pose_only=True))[:, 1]
+        enc = pose_step(x)[:, 1]
         loss, terms = stand_in_loss(enc, torch.from_numpy(swapped), torch.from_numpy(R), torch.from_numpy(t),
                                     torch.from_numpy(pts), eps_p / 1000.0 / scale, math.radians(eps_r),
                                     tc.rot_weight, tc.qnorm_weight)
@@ -272,9 +318,15 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
         opt.step()
         step += 1
         dt = time.perf_counter() - t0
+        if dist.enabled:  # every rank takes the slowest rank's time: the same schedule and the same stop
+            slowest = torch.tensor([dt], dtype=torch.float64)
+            torch.distributed.all_reduce(slowest, op=torch.distributed.ReduceOp.MAX)
+            dt = float(slowest)
         elapsed += dt
         bar.update(dt)
         bar.set_postfix(loss=f"{loss.item():.3f}", step=step)
+        if not dist.main:
+            continue
         with open(log_path, "a") as f:
             f.write(f"{step},{elapsed:.1f},{lr:.3e},{eps_p:.4f},{eps_r:.4f},{loss.item():.5f},"
                     f"{terms['point'].item():.5f},{terms['rot'].item():.5f},{terms['qnorm'].item():.5f}\n")
@@ -289,13 +341,16 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     bar.close()
     for rig in rigs:
         rig.close()
+    ddp = _rank_spread(torch, model, dist) if dist.enabled else None
     save_checkpoint()
+    if not dist.main:
+        return {"steps": step, "rank": dist.rank, "ddp": ddp}
     final = log_eval()
     final["symmetric"] = evaluate(torch, model, val, tc.eval_views, symmetric=True)
     weights = out_dir / "model.safetensors"
     save_file({k: v.contiguous() for k, v in model.state_dict().items()}, str(weights),
               metadata={"preset": tc.preset, "variant": "vggt_omega", "steps": str(step)})
     summary = {"steps": step, "train_minutes": elapsed / 60.0, "pairs_seen": step * tc.batch_size,
-               "train_views": sum(len(t) for t in tasks), "held_out": final, "weights": weights.name}
+               "train_views": sum(len(t) for t in tasks), "held_out": final, "weights": weights.name, "ddp": ddp}
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
