@@ -190,21 +190,19 @@ def evaluate(torch, model, val: list[TaskViews], limit: int, symmetric: bool = F
     return out
 
 
-class _PoseStep:
+def _pose_step(model):
     """The training forward as one module call, so DistributedDataParallel can wrap it."""
+    import torch
 
-    def __new__(cls, model):
-        import torch
+    class PoseStep(torch.nn.Module):
+        def __init__(self, inner) -> None:
+            super().__init__()
+            self.inner = inner
 
-        class PoseStep(torch.nn.Module):
-            def __init__(self, inner) -> None:
-                super().__init__()
-                self.inner = inner
+        def forward(self, x):
+            return self.inner.predict_pose_enc(self.inner.aggregate(x, pose_only=True))
 
-            def forward(self, x):
-                return self.inner.predict_pose_enc(self.inner.aggregate(x, pose_only=True))
-
-        return PoseStep(model)
+    return PoseStep(model)
 
 
 def _rank_spread(torch, model, dist) -> dict:
@@ -267,7 +265,7 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     step, elapsed = checkpoint.resume(ckpt, model, opt, rng)
     if dist.enabled and dist.rank > 0:  # the checkpoint holds rank 0's stream: the others draw their own
         rng = np.random.default_rng([tc.seed, dist.rank, step])
-    pose_step = _PoseStep(model)
+    pose_step = _pose_step(model)
     if dist.enabled:
         from torch.nn.parallel import DistributedDataParallel
 
