@@ -22,9 +22,12 @@ def hint_for(message: str, start: Path | None = None) -> str | None:
     manifest = _manifest_path((start or Path.cwd()).resolve())
     if manifest is None:
         return None
+    # a manifest path counts where it starts a path: at a word boundary of the message or under the project root
+    # (``runs/x/data/val/...`` is not the manifest's ``data/{scene}``)
+    start_of_path = rf"(?:^|(?<=[\s'\"`(])|(?<={re.escape(str(manifest.parent))}/))"
     for entry in yaml.safe_load(manifest.read_text()) or []:
         pattern = re.escape(entry["path"]).replace(r"\{scene\}", r"(?P<scene>[A-Za-z0-9_\-]+)")
-        match = re.search(pattern, message)
+        match = re.search(start_of_path + pattern, message)
         if match:
             return entry["made_by"].format(**match.groupdict())
     return None

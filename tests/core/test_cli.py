@@ -57,6 +57,9 @@ def test_missing_artifact_names_the_command_that_makes_it(tmp_path, capsys):
     assert "vgmvs collect configs/collect/cable_picking.yaml" in hint
     assert "--out artifacts/cable_picking/sim3.json" in hint
     assert hint_for("some/other/file: not found", start=ROOT) is None
+    assert "vgmvs collect" in hint_for(f"[Errno 2] No such file: '{ROOT}/data/ram_insertion/meta.json'", start=ROOT)
+    # a run folder's own data/ is not the manifest's data/{scene}
+    assert hint_for("[Errno 2] No such file: 'runs/x/data/val/ram_insertion/reference.npz'", start=ROOT) is None
 
 
 def test_the_cli_runs_numpy_with_one_openblas_thread():
