@@ -29,7 +29,7 @@ def shard_file(task_dir: Path, index: int) -> Path:
 
 
 def _atomic_savez(path: Path, **arrays) -> None:
-    tmp = path.with_suffix(".tmp.npz")
+    tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")  # per process: two workers may write the same reference
     np.savez_compressed(tmp, **arrays)
     os.replace(tmp, path)
 
