@@ -166,6 +166,24 @@ def cmd_scene_loop(args) -> int:
     return 0
 
 
+def cmd_scene_dagger(args) -> int:
+    from vgmvs_pretrain.config import load_stand_in_config
+    from vgmvs_pretrain.dagger import collect
+
+    cfg = load_stand_in_config(args.config, args.overrides)
+    if not Path(args.weights).exists():
+        print(f"error: --weights {args.weights}: no such file")
+        return 2
+    for task, run_config in cfg.data.tasks.items():
+        task_dir = Path(args.out) / "data" / args.name / task
+        report = collect(run_config, args.weights, task_dir, args.shards, seed=args.seed,
+                         starts_per_shard=args.starts_per_shard, model_hw=tuple(cfg.data.model_hw),
+                         workers=args.workers)
+        print(f"{task}: " + json.dumps(report))
+    print(f"add them to training with --set 'extra_views=[{args.name}]'")
+    return 0
+
+
 def cmd_scene_curve(args) -> int:
     """The learning curve of a stand-in run (its eval_log.jsonl) as a markdown table."""
     rows = [json.loads(line) for line in (Path(args.run) / "eval_log.jsonl").read_text().splitlines() if line]
@@ -251,6 +269,15 @@ def register(subparsers) -> None:
     q.add_argument("--symmetric", action="store_true", help="average f(I0, I) with f(I, I0)^-1")
     q.add_argument("--json", default=None, help="also write the report (with every trial) to this file")
     q.set_defaults(func=cmd_scene_loop)
+    q = sub.add_parser("scene-dagger", help="servo a free camera with a model, keep the visited states as views")
+    common(q)
+    q.add_argument("--weights", required=True, help="the model that drives the loop (.safetensors)")
+    q.add_argument("--out", required=True, help="run folder; views go to OUT/data/NAME/<task>/")
+    q.add_argument("--name", default="dagger", help="the view set's folder name (train.extra_views)")
+    q.add_argument("--shards", type=int, default=24, help="shards per task (missing ones are made)")
+    q.add_argument("--starts-per-shard", type=int, default=10)
+    q.add_argument("--seed", type=int, default=100, help="the starts' seed (never a benchmark seed)")
+    q.set_defaults(func=cmd_scene_dagger)
     q = sub.add_parser("scene-curve", help="a stand-in run's held-out error per bin over training (markdown)")
     q.add_argument("run", help="the run folder (holds eval_log.jsonl)")
     q.set_defaults(func=cmd_scene_curve)

@@ -133,6 +133,9 @@ class StandInConfig(_Strict):
     # more training view sets with their own sampler settings (e.g. dense near-goal orbits), rendered into
     # data/<name>/<task>/ for the same tasks and added to the training views
     extra_data: dict[str, SceneDataConfig] = {}
+    # on-loop view sets (dagger.py), made by `vgmvs pretrain scene-dagger` into data/<name>/<task>/ and added
+    # to the training views as they are (they depend on the model that drove the loop, so nothing renders them here)
+    extra_views: list[str] = []
     train: StandInTrainConfig = StandInTrainConfig()
 
 

@@ -245,6 +245,12 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     for extra in cfg.extra_data:
         for task, name in zip(tasks, cfg.data.tasks):
             print(f"{name}: {task.add_views(data_dir / extra / name)} views from {extra}/")
+    for extra in cfg.extra_views:
+        for task, name in zip(tasks, cfg.data.tasks):
+            if not (data_dir / extra / name / "reference.npz").exists():
+                raise FileNotFoundError(f"{data_dir / extra / name}: no on-loop views; make them with "
+                                        f"`vgmvs pretrain scene-dagger ... --name {extra}`")
+            print(f"{name}: {task.add_views(data_dir / extra / name)} on-loop views from {extra}/")
     rigs = []
     if tc.p_rotation > 0:
         from vgmvs_pretrain.rotation_views import RotationViews

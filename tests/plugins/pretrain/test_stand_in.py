@@ -151,6 +151,8 @@ def test_scene_data_is_seeded_resumable_and_trains(tmp_path, monkeypatch):
     assert second["steps"] > first["steps"]  # resumed, not restarted
     lines = (tmp_path / "run" / "eval_log.jsonl").read_text().splitlines()
     assert len(lines) >= 3 and len(json.loads(lines[-1])["t_rel_by_bin"]) == 6
+    with pytest.raises(FileNotFoundError, match="scene-dagger"):  # on-loop views are made, not rendered here
+        train(cfg.model_copy(update={"extra_views": ["on_loop"]}), out, tmp_path / "run2", progress=False)
 
 
 def test_pure_rotation_views_match_direct_renders(rig):
@@ -166,3 +168,47 @@ def test_pure_rotation_views_match_direct_renders(rig):
     # the transposed rotation (a convention error) would not match
     wrong = [views.image(R.T) for R in rotations]
     assert compare(wrong, direct)["mean_abs_diff"] > compare(made, direct)["mean_abs_diff"] + 2.0
+
+
+class _PoseRig:
+    """A stand-in for TaskSceneRig that 'renders' its pose, so a predictor can read the truth back."""
+
+    def __init__(self) -> None:
+        self.T_w_c0 = se3.make(None, np.array([0.0, 0.0, 0.5]))
+        self.rendered: list[np.ndarray] = []
+
+    def render(self, T_w_c):
+        self.rendered.append(T_w_c.copy())
+        return np.zeros((4, 4, 3), np.uint8), None
+
+
+def test_on_loop_views_flow_toward_the_estimate_and_keep_the_visited_states():
+    from vgmvs_pretrain.dagger import flow_servo
+
+    rig = _PoseRig()
+    scale = 0.1
+    start = rig.T_w_c0 @ se3.make(se3.rotvec_to_matrix(np.radians([4.0, -3.0, 1.0])), np.array([0.03, 0.02, -0.04]))
+
+    def exact(rgb):  # the true T_c_c0 of the last render, scale-normalised
+        T = se3.inv(rig.rendered[-1]) @ rig.T_w_c0
+        return T[:3, :3], T[:3, 3] / scale
+
+    run = flow_servo(rig, exact, start, scale, np.random.default_rng(0), jitter_views=4, record_every=2)
+    assert run["ended"] == "stopped" and run["e_t_mm"] < 0.3 and run["e_R_deg"] < 0.3
+    assert run["ticks"] > 5  # it flowed (a fraction of each estimate per tick), it did not jump
+    steps = [se3.translation_norm(se3.inv(a) @ b) for a, b in zip(rig.rendered[:run["ticks"] - 1],
+                                                                   rig.rendered[1:run["ticks"]])]
+    assert max(steps) <= 0.008 + 1e-9  # the per-tick speed limit
+    kept = run["poses"]
+    assert len(kept) == len(range(0, run["ticks"], 2)) + 4 and len(run["renders"]) == len(kept)
+    np.testing.assert_allclose(kept[0], start)
+    near_end = [se3.translation_norm(se3.inv(rig.T_w_c0) @ T) for T in kept[-4:]]
+    assert max(near_end) < 0.0055  # the jitter views sit around the end state
+
+    def stuck(rgb):  # a model with a false fixed point everywhere: it predicts nothing
+        return np.eye(3), np.zeros(3)
+
+    rig.rendered.clear()
+    run = flow_servo(rig, stuck, start, scale, np.random.default_rng(0), jitter_views=3)
+    assert run["ended"] == "stopped" and run["ticks"] == 1 and run["e_t_mm"] > 40  # the state it fooled the loop in
+    assert len(run["poses"]) == 4
