@@ -2,10 +2,13 @@
 #   vgmvs pretrain scene-train configs/pretrain/vggt_omega_small_scenes.yaml --out runs/standin
 # Rerunning the same command resumes both the rendering and the training.
 data:
+  # the task's run config: its scene and the robot that servos in it, with that robot's real camera mount
+  # (mount_error: the calibration the loop uses is off by it). The views are what this robot's own camera sees,
+  # so its reference image is the one the loop gets (a model trained on another mount's reference stops short).
   tasks:
-    ram_insertion: configs/ram_insertion_oracle.yaml  # the scene and robot (camera, tool) of the task
-    cable_picking: configs/cable_picking_oracle.yaml
-    cable_insertion: configs/cable_insertion_oracle.yaml
+    ram_insertion: configs/ram_insertion.yaml
+    cable_picking: configs/cable_picking.yaml
+    cable_insertion: configs/cable_insertion.yaml
   seed: 0
   shards_per_task: 24
   views_per_shard: 500
