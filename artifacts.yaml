@@ -19,7 +19,8 @@
   made_by: >-
     vgmvs pretrain scene-train configs/pretrain/vggt_omega_small_scenes.yaml --out runs/standin
     && vgmvs pretrain export runs/standin/checkpoint.pt --out models/vggt_omega_small_scenes/model.safetensors
-    (the bundled file took four stages: models/vggt_omega_small_scenes/MODEL_CARD.md)
+    (the bundled file took eight stages, one of them with on-loop views from `vgmvs pretrain scene-dagger`:
+    models/vggt_omega_small_scenes/MODEL_CARD.md)
 - path: artifacts/{scene}/standin/sim3.json
   made_by: >-
     vgmvs collect configs/collect/{scene}.yaml --out data/{scene} --set capture.thin=18 --set capture.control_hz=60

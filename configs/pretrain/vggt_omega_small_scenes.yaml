@@ -31,6 +31,13 @@ extra_data:
     r_local_deg: [0.02, 3.0]
     t_orbit_m: [0.0003, 0.03]
     r_orbit_deg: [0.02, 1.0]
+  approach:  # far, tilted starts like the benchmark's large ones (15-30 cm, 15-30 deg after look-at), denser
+    seed: 2
+    shards_per_task: 6
+    views_per_shard: 500
+    p_approach: 1.0
+    t_approach_m: [0.1, 0.32]
+    r_approach_deg: [8.0, 40.0]
 train:
   init: models/vggt_omega_small_sim/model.safetensors
   batch_size: 24
