@@ -48,6 +48,11 @@ class TrainConfig(_Strict):
     lambda_R: float = Field(1.0, ge=0)  # weight of L_R
     d_max_m: float = Field(0.3, gt=0)  # d_max of eq:loss_translation (metres)
     theta_max_deg: float = Field(30.0, gt=0)  # theta_max of eq:loss_rotation (degrees)
+    # "paper": eqs. loss_translation / loss_rotation; "relative": each error over its own motion + eps (beyond
+    # the paper: millimetre pairs weigh as much as decimetre ones)
+    loss: Literal["paper", "relative"] = "paper"
+    relative_eps_mm: float = Field(1.0, gt=0)
+    relative_eps_deg: float = Field(0.3, gt=0)
     T_e_c_init: Literal["identity", "nominal"] | list[list[float]] = "identity"  # hand–eye start (paper: identity)
     learn_hand_eye: bool = True  # False: keep T_e_c at its initial value
     val_fraction: float = Field(0.1, ge=0, lt=1)  # held-out share of images (same split as sim3)

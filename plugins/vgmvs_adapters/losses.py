@@ -129,6 +129,18 @@ def pose_loss(q_pred: Tensor, t_pred: Tensor, q_true: Tensor, t_true: Tensor, *,
     return lambda_t * L_t + lambda_R * L_R, L_t, L_R
 
 
+def relative_pose_loss(q_pred: Tensor, t_pred: Tensor, q_true: Tensor, t_true: Tensor, *, lambda_t: float,
+                       lambda_R: float, eps_t: float, eps_R: float) -> tuple[Tensor, Tensor, Tensor]:
+    """(L, L_t, L_R) with each pair's error divided by its own motion (+ eps): beyond the paper. The paper's
+    squared error over d_max^2 lets the spiral's decimetre pairs outweigh the millimetre ones near the goal,
+    where servoing needs the head most."""
+    identity = torch.zeros_like(q_true)
+    identity[..., 3] = 1.0
+    L_t = ((t_pred - t_true).norm(dim=-1) / (t_true.norm(dim=-1) + eps_t)).mean()
+    L_R = (quat_angle(quat_normalize(q_pred), q_true) / (quat_angle(q_true, identity) + eps_R)).mean()
+    return lambda_t * L_t + lambda_R * L_R, L_t, L_R
+
+
 def pose_errors(q_pred: Tensor, t_pred: Tensor, q_true: Tensor, t_true: Tensor) -> tuple[Tensor, Tensor]:
     """Per-sample translation error (mm) and rotation error (deg), no gradient."""
     with torch.no_grad():

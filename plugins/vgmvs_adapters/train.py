@@ -44,6 +44,7 @@ from vgmvs_adapters.losses import (
     pose_enc_to_q_t,
     pose_errors,
     pose_loss,
+    relative_pose_loss,
 )
 from vgmvs_adapters.pairs import KIND_ID, KIND_RAND, Pairs, sample_pairs, split_indices, true_reference_pairs
 
@@ -441,8 +442,13 @@ class Trainer:
                 self._sync()
                 t1 = time.perf_counter()
                 q_e, t_e = self._predict(self.ddp, tokens)
-                loss, L_t, L_R = pose_loss(q_e, t_e, q_lab[sel], t_lab[sel], lambda_t=tc.lambda_t,
-                                           lambda_R=tc.lambda_R, d_max=d_max, theta_max=th_max)
+                if tc.loss == "relative":
+                    loss, L_t, L_R = relative_pose_loss(q_e, t_e, q_lab[sel], t_lab[sel], lambda_t=tc.lambda_t,
+                                                        lambda_R=tc.lambda_R, eps_t=tc.relative_eps_mm / 1000.0,
+                                                        eps_R=math.radians(tc.relative_eps_deg))
+                else:
+                    loss, L_t, L_R = pose_loss(q_e, t_e, q_lab[sel], t_lab[sel], lambda_t=tc.lambda_t,
+                                               lambda_R=tc.lambda_R, d_max=d_max, theta_max=th_max)
                 self.opt.zero_grad(set_to_none=True)
                 loss.backward()
                 if tc.grad_clip is not None:

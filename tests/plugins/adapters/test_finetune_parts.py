@@ -19,6 +19,7 @@ from vgmvs_adapters.losses import (  # noqa: E402
     quat_angle,
     quat_exp,
     quat_to_matrix,
+    relative_pose_loss,
 )
 from vgmvs_adapters.pairs import KIND_ID, KIND_RAND, KIND_TRUE, sample_pairs, split_indices  # noqa: E402
 from vgmvs_adapters.train import lr_factor  # noqa: E402
@@ -95,6 +96,26 @@ def test_learned_hand_eye_recovers_the_mount_from_the_loss():
     T = he.matrix()
     assert math.degrees(se3.angle_between(T, T_ec_true)) < 0.1
     assert np.linalg.norm(T[:3, 3] - T_ec_true[:3, 3]) < 1e-3
+
+
+def test_relative_loss_weighs_a_millimetre_pair_like_a_decimetre_pair():
+    q_id = torch.tensor([[0.0, 0.0, 0.0, 1.0]])
+    small_t, big_t = torch.tensor([[0.001, 0.0, 0.0]]), torch.tensor([[0.1, 0.0, 0.0]])
+    kw = {"lambda_t": 1.0, "lambda_R": 1.0, "eps_t": 1e-4, "eps_R": 1e-3}
+    # the same 10 % error on both: the same relative cost, while the paper's squared error differs 10^4 times
+    small, *_ = relative_pose_loss(q_id, small_t * 1.1, q_id, small_t, **kw)
+    big, *_ = relative_pose_loss(q_id, big_t * 1.1, q_id, big_t, **kw)
+    assert float(small) == pytest.approx(float(big), rel=0.1)
+    _, paper_small, _ = pose_loss(q_id, small_t * 1.1, q_id, small_t, lambda_t=1.0, lambda_R=1.0, d_max=0.3,
+                                  theta_max=0.5)
+    _, paper_big, _ = pose_loss(q_id, big_t * 1.1, q_id, big_t, lambda_t=1.0, lambda_R=1.0, d_max=0.3,
+                                theta_max=0.5)
+    assert float(paper_big) == pytest.approx(1e4 * float(paper_small), rel=1e-3)
+    exact, L_t, L_R = relative_pose_loss(q_id, big_t, q_id, big_t, **kw)
+    assert float(exact) < 3e-3 < float(small)  # ~0 (quat_angle's sqrt(1e-12) floor over eps_R), below any error
+    q_tilt = quat_exp(torch.tensor([[0.0, math.radians(2.0), 0.0]]))  # a 2 deg rotation predicted as none
+    _, _, L_R = relative_pose_loss(q_id, big_t, q_tilt, big_t, **kw)
+    assert float(L_R) == pytest.approx(math.radians(2.0) / (math.radians(2.0) + 1e-3), rel=1e-3)
 
 
 def test_augment_identity_and_effects():
