@@ -32,4 +32,5 @@
     vgmvs collect configs/collect/{scene}.yaml --out data/{scene} --set capture.thin=18 --set capture.control_hz=60
     && vgmvs adapt configs/adapt/finetune_vggt_omega_small_cpu.yaml --dataset data/{scene}
     --set estimator.checkpoint=models/vggt_omega_small_scenes/model.safetensors
+    --set adapter.train.loss=relative --set adapter.train.p_id=0.05
     --out artifacts/{scene}/standin/finetune.safetensors
