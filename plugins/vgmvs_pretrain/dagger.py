@@ -26,6 +26,9 @@ from pathlib import Path
 import numpy as np
 
 from vgmvs import se3
+from vgmvs.loop import clamp_increment
+from vgmvs_pretrain.free_loop import sample_start
+from vgmvs_pretrain.offsets import log_uniform, random_unit
 from vgmvs_pretrain.scene_data import _atomic_savez, shard_file, write_reference
 
 KINDS = ("near", "small", "large")
@@ -35,10 +38,8 @@ def flow_servo(rig, predict, T_w_c_start: np.ndarray, scale: float, rng: np.rand
                max_ticks: int = 150, record_every: int = 3, jitter_views: int = 6,
                tick_t_m: float = 0.008, tick_R_deg: float = 2.0, min_height_m: float = 0.0,
                tau_t_m: float = 0.0003, tau_R_rad: float = math.radians(0.3)) -> dict:
-    """One start. ``predict(rgb) -> (R, t_normalised)`` of T_c_c0. Returns the kept poses, their model-input
-    images (``predict``'s input is the full render; ``keep(rgb)`` is applied by the caller) and how it ended."""
-    from vgmvs.loop import clamp_increment
-
+    """One start. ``predict(rgb) -> (R, t_normalised)`` of T_c_c0. Returns the kept poses, their full-size
+    renders (the caller resizes them to the model input), how it ended and the end state's error."""
     alpha = float(rng.uniform(0.15, 0.6))
     T_w_c = T_w_c_start.copy()
     poses, renders = [], []
@@ -61,8 +62,6 @@ def flow_servo(rig, predict, T_w_c_start: np.ndarray, scale: float, rng: np.rand
         T_w_c = T_w_c @ clamp_increment(move, tick_t_m, math.radians(tick_R_deg))
     if ended != "left the workspace":
         for _ in range(jitter_views):  # around the end state: the model's (possibly false) fixed point
-            from vgmvs_pretrain.offsets import log_uniform, random_unit
-
             d = se3.make(se3.rotvec_to_matrix(random_unit(rng) * math.radians(log_uniform(rng, 0.05, 2.0))),
                          random_unit(rng) * log_uniform(rng, 0.0002, 0.005))
             poses.append(T_w_c @ d)
@@ -80,9 +79,7 @@ def collect_shards(run_config: str, weights: str, task_dir: Path, shards: list[i
     from tqdm import tqdm
     from vgmvs_vggt import load_checkpoint
 
-    from vgmvs.perturbation import sample_start_camera
     from vgmvs_pretrain.datagen import resize_like_estimator
-    from vgmvs_pretrain.offsets import random_unit
     from vgmvs_pretrain.scene_rig import TaskSceneRig
     from vgmvs_pretrain.scene_train import predict_T_c_c0
 
@@ -112,13 +109,7 @@ def collect_shards(run_config: str, weights: str, task_dir: Path, shards: list[i
             poses, images = [], []
             for _ in range(starts_per_shard):
                 kind = KINDS[int(rng.choice(3, p=kind_probs))]
-                if kind == "near":
-                    t = random_unit(rng) * rng.uniform(0.01, 0.04)
-                    t[2] = -abs(t[2])
-                    R = se3.rotvec_to_matrix(random_unit(rng) * math.radians(rng.uniform(1.0, 4.0)))
-                    T_start = rig.T_w_c0 @ se3.make(R, t)
-                else:
-                    T_start = sample_start_camera(rig.T_w_c0, rig.look_at, kind, rng)
+                T_start = sample_start(rig.T_w_c0, rig.look_at, kind, rng)
                 run = flow_servo(rig, predict, T_start, scale, rng, min_height_m=min_height)
                 poses += run["poses"]
                 images += [resize_like_estimator(rgb, model_hw) for rgb in run["renders"]]

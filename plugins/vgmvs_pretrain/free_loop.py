@@ -40,15 +40,27 @@ def servo_free(rig, predict, T_w_c_start: np.ndarray, scale: float, max_iteratio
             "start_R_deg": math.degrees(se3.angle(start))}
 
 
+def sample_start(T_w_c0: np.ndarray, look_at_w: np.ndarray, kind: str, rng: np.random.Generator) -> np.ndarray:
+    """A start camera pose: ``near`` — 10-40 mm (behind the reference) and 1-4 deg, the probe's starts; ``small``
+    / ``large`` — the benchmark's construction (``vgmvs.perturbation``)."""
+    from vgmvs.perturbation import sample_start_camera
+    from vgmvs_pretrain.offsets import random_unit
+
+    if kind != "near":
+        return sample_start_camera(T_w_c0, look_at_w, kind, rng)
+    t = random_unit(rng) * rng.uniform(0.01, 0.04)
+    t[2] = -abs(t[2])
+    R = se3.rotvec_to_matrix(random_unit(rng) * math.radians(rng.uniform(1.0, 4.0)))
+    return T_w_c0 @ se3.make(R, t)
+
+
 def run(run_config: str, weights: str, starts: int = 20, kind: str = "near", seed: int = 0,
         symmetric: bool = False, model_hw: tuple[int, int] = (128, 160)) -> dict:
     """``kind``: ``near`` (10-40 mm, 1-4 deg, the probe's starts) or ``small`` / ``large`` (the benchmark's)."""
     import torch
     from vgmvs_vggt import load_checkpoint
 
-    from vgmvs.perturbation import sample_start_camera
     from vgmvs_pretrain.datagen import mean_point_distance, resize_like_estimator
-    from vgmvs_pretrain.offsets import random_unit
     from vgmvs_pretrain.scene_rig import TaskSceneRig
     from vgmvs_pretrain.scene_train import predict_T_c_c0
 
@@ -67,14 +79,7 @@ def run(run_config: str, weights: str, starts: int = 20, kind: str = "near", see
     rng = np.random.default_rng(seed)
     rows = []
     for _ in range(starts):
-        if kind == "near":
-            t = random_unit(rng) * rng.uniform(0.01, 0.04)
-            t[2] = -abs(t[2])
-            R = se3.rotvec_to_matrix(random_unit(rng) * math.radians(rng.uniform(1.0, 4.0)))
-            T_start = rig.T_w_c0 @ se3.make(R, t)
-        else:
-            T_start = sample_start_camera(rig.T_w_c0, rig.look_at, kind, rng)
-        rows.append(servo_free(rig, predict, T_start, scale))
+        rows.append(servo_free(rig, predict, sample_start(rig.T_w_c0, rig.look_at, kind, rng), scale))
     rig.close()
     e_t = np.array([r["e_t_mm"] for r in rows])
     e_R = np.array([r["e_R_deg"] for r in rows])
