@@ -239,6 +239,16 @@ def _processes_with(env_entry: bytes) -> list[int]:
     return found
 
 
+def _describe(pid: int) -> str:
+    """A left-over process, for the failure message: its command line and its State / PPid lines."""
+    try:
+        cmd = (Path("/proc") / str(pid) / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        status = (Path("/proc") / str(pid) / "status").read_text().splitlines()
+        return f"{pid}: {cmd[:200]} | " + " ".join(ln for ln in status if ln.startswith(("State", "PPid")))
+    except OSError as exc:
+        return f"{pid}: gone ({exc})"
+
+
 def test_killed_bench_resumes_to_the_same_results(tmp_path):
     """Kill the bench (two workers) after 3 trials, tear the log's last line, resume: same results.json."""
     doc = _bench_dict(trials=2)
@@ -256,10 +266,11 @@ def test_killed_bench_resumes_to_the_same_results(tmp_path):
     assert proc.returncode == 137, (tmp_path / "killed.log").read_text()
     if Path("/proc").is_dir():  # the orphaned workers notice and exit (they would wait for work forever)
         mark = f"VGMVS_BENCH_TEST_MARK={tmp_path}".encode()
-        deadline = time.monotonic() + 10
+        deadline = time.monotonic() + 30
         while time.monotonic() < deadline and _processes_with(mark):
             time.sleep(0.2)
-        assert not _processes_with(mark)
+        left = _processes_with(mark)
+        assert not left, [_describe(pid) for pid in left]
     lines = (part / LOG_NAME).read_text().splitlines()
     assert len(lines) == 3 and not (part / "results.json").exists()
     with open(part / LOG_NAME, "a") as f:

@@ -56,14 +56,30 @@ def init_worker(threads: int | None = None) -> None:
         for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
             os.environ.setdefault(var, str(threads))
     parent = os.getppid()
+    _die_with_parent()
 
-    def watch_parent() -> None:
+    def watch_parent() -> None:  # the portable fallback (and for a parent that died before prctl)
         while True:
             time.sleep(0.5)
             if os.getppid() != parent:
                 os._exit(1)
 
     threading.Thread(target=watch_parent, name="vgmvs-bench-parent-watch", daemon=True).start()
+
+
+def _die_with_parent() -> None:
+    """Linux: have the kernel SIGKILL this worker when the bench process dies. The watch thread alone needs the
+    GIL, which a long C call (a render, an import) can hold for seconds; the kernel's signal does not wait."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+        import signal
+
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    except (OSError, AttributeError):  # no libc symbol: the watch thread still ends the worker
+        pass
 
 
 def seed_everything(seed: int) -> None:
