@@ -191,6 +191,14 @@ def cmd_scene_curve(args) -> int:
         print(f"error: {args.run}/eval_log.jsonl holds no evaluation yet")
         return 2
     t_bins, r_bins = rows[0]["t_bins_mm"], rows[0]["r_bins_deg"]
+    if args.task:  # one scene's curve (evaluations of a multi-task run hold one per task)
+        known = sorted(rows[-1].get("by_task", {}))
+        if args.task not in known:
+            print(f"error: no held-out errors of task {args.task!r} in {args.run}/eval_log.jsonl "
+                  f"(per-task entries: {', '.join(known) or 'none, a single-task run'})")
+            return 2
+        rows = [{"step": r["step"], "minutes": r["minutes"], **r["by_task"][args.task]}
+                for r in rows if args.task in r.get("by_task", {})]
     t_head = " / ".join(f"{a:g}-{b:g}" for a, b in zip(t_bins[:-1], t_bins[1:]))
     r_head = " / ".join(f"{a:g}-{b:g}" for a, b in zip(r_bins[:-1], r_bins[1:]))
     print(f"| step | min | rel. t error by translation bin ({t_head} mm) | rel. R error by angle bin ({r_head} deg) "
@@ -280,6 +288,7 @@ def register(subparsers) -> None:
     q.set_defaults(func=cmd_scene_dagger)
     q = sub.add_parser("scene-curve", help="a stand-in run's held-out error per bin over training (markdown)")
     q.add_argument("run", help="the run folder (holds eval_log.jsonl)")
+    q.add_argument("--task", default=None, help="one task's curve (a multi-task run; default: all pooled)")
     q.set_defaults(func=cmd_scene_curve)
     q = sub.add_parser("export", help="the model of a training checkpoint.pt as a .safetensors weights file")
     q.add_argument("checkpoint", help="checkpoint.pt of a pretrain run")

@@ -57,6 +57,7 @@ class TaskViews:
         pts = np.stack([(u[pick] - K[0, 2]) / K[0, 0] * z, (v[pick] - K[1, 2]) / K[1, 1] * z, z], axis=1)
         self.points = (pts / self.scale).astype(np.float32)
         self.rotations = None  # a RotationViews of the task's rig, when pure-rotation samples are drawn
+        self.name = task_dir.name
 
     def _label(self) -> None:
         T_c_c0 = np.linalg.inv(self.T_w_c) @ self.T_w_c0
@@ -158,25 +159,35 @@ def predict_T_c_c0(torch, model, reference: np.ndarray, currents: np.ndarray, sy
 
 
 def evaluate(torch, model, val: list[TaskViews], limit: int, symmetric: bool = False) -> dict:
-    """Held-out errors per true-magnitude bin: relative translation / rotation error, medians (mm, deg)."""
+    """Held-out errors per true-magnitude bin: relative translation / rotation error, medians (mm, deg); with
+    several tasks, the same per task under ``by_task`` (a pooled curve can hide a scene that has not learned)."""
     model.eval()
-    rows, identity = [], []
+    rows, identity = {}, {}
     with torch.inference_mode():
         for task in val:
+            task_rows = rows.setdefault(task.name, [])
             n = min(limit, len(task))
             for i in range(0, n, 32):
-                R, t = predict_T_c_c0(torch, model, task.reference, task.images[i:i + 32], symmetric)
+                R, t = predict_T_c_c0(torch, model, task.reference, task.images[i:min(i + 32, n)], symmetric)
                 for j in range(len(R)):
                     k = i + j
                     t_true = task.t[k].astype(np.float64)
-                    rows.append((np.linalg.norm(t_true) * task.scale * 1e3,
-                                 np.linalg.norm(t[j] - t_true) * task.scale * 1e3,
-                                 math.degrees(se3.angle(task.R[k].astype(np.float64))),
-                                 math.degrees(se3.angle_between(R[j], task.R[k].astype(np.float64)))))
+                    task_rows.append((np.linalg.norm(t_true) * task.scale * 1e3,
+                                      np.linalg.norm(t[j] - t_true) * task.scale * 1e3,
+                                      math.degrees(se3.angle(task.R[k].astype(np.float64))),
+                                      math.degrees(se3.angle_between(R[j], task.R[k].astype(np.float64)))))
             R0, t0 = predict_T_c_c0(torch, model, task.reference, task.reference[None], symmetric)
-            identity.append((np.linalg.norm(t0[0]) * task.scale * 1e3, math.degrees(se3.angle(R0[0]))))
+            identity[task.name] = (np.linalg.norm(t0[0]) * task.scale * 1e3, math.degrees(se3.angle(R0[0])))
     model.train()
-    a = np.array(rows)
+    out = _summary(np.array([r for task_rows in rows.values() for r in task_rows]), list(identity.values()))
+    if len(rows) > 1:
+        out["by_task"] = {name: _summary(np.array(rows[name]), [identity[name]]) for name in rows}
+    out["t_bins_mm"], out["r_bins_deg"] = list(T_BINS_MM), list(R_BINS_DEG)
+    return out
+
+
+def _summary(a: np.ndarray, identity: list[tuple[float, float]]) -> dict:
+    """Rows (|t| mm, t error mm, angle deg, rotation error deg) -> medians and relative error per bin."""
     out: dict = {"views": len(a), "t_err_mm_median": float(np.median(a[:, 1])),
                  "r_err_deg_median": float(np.median(a[:, 3])),
                  "identity_t_mm": max(i[0] for i in identity), "identity_r_deg": max(i[1] for i in identity)}
@@ -186,7 +197,6 @@ def evaluate(torch, model, val: list[TaskViews], limit: int, symmetric: bool = F
             sel = (a[:, col] >= lo) & (a[:, col] < hi)
             rel.append(float(np.median(a[sel, err] / a[sel, col])) if sel.any() else float("nan"))
         out[f"{name}_rel_by_bin"] = rel
-    out["t_bins_mm"], out["r_bins_deg"] = list(T_BINS_MM), list(R_BINS_DEG)
     return out
 
 

@@ -151,8 +151,26 @@ def test_scene_data_is_seeded_resumable_and_trains(tmp_path, monkeypatch):
     assert second["steps"] > first["steps"]  # resumed, not restarted
     lines = (tmp_path / "run" / "eval_log.jsonl").read_text().splitlines()
     assert len(lines) >= 3 and len(json.loads(lines[-1])["t_rel_by_bin"]) == 6
+    _check_per_task_errors(tmp_path / "run", out / "val" / "ram_insertion")
     with pytest.raises(FileNotFoundError, match="scene-dagger"):  # on-loop views are made, not rendered here
         train(cfg.model_copy(update={"extra_views": ["on_loop"]}), out, tmp_path / "run2", progress=False)
+
+
+def _check_per_task_errors(run, val_dir) -> None:
+    """Several tasks: the pooled figures plus one entry per task, each from that task's views only."""
+    import torch
+    from vgmvs_pretrain.scene_train import TaskViews, evaluate
+    from vgmvs_vggt import load_checkpoint
+
+    model = load_checkpoint(run / "model.safetensors")
+    first, second = TaskViews(val_dir, 1, 16), TaskViews(val_dir, 1, 16)
+    second.name = "copy"
+    result = evaluate(torch, model, [first, second], limit=2)
+    assert set(result["by_task"]) == {"ram_insertion", "copy"}
+    assert result["views"] == 4 and result["by_task"]["copy"]["views"] == 2
+    by_task = result["by_task"]
+    np.testing.assert_equal(by_task["copy"]["t_rel_by_bin"], by_task["ram_insertion"]["t_rel_by_bin"])
+    assert "by_task" not in evaluate(torch, model, [first], limit=2)  # one task: the pooled figures are its own
 
 
 def test_pure_rotation_views_match_direct_renders(rig):
