@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -291,8 +293,10 @@ def test_live_and_file_together(tmp_path):
     """With a viewer listening (`rerun --port P --save`), the run streams to it and writes the file too."""
     port = _free_port()
     live = tmp_path / "live.rrd"
+    # its own process group: the `rerun` entry point is a wrapper that starts the viewer binary as a child,
+    # which a terminate() of the wrapper alone would leave running
     server = subprocess.Popen(["rerun", "--port", str(port), "--save", str(live)],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         deadline = time.time() + 20
         while time.time() < deadline:
@@ -317,7 +321,7 @@ def test_live_and_file_together(tmp_path):
                     got = 0
         assert got == n
     finally:
-        server.terminate()
+        os.killpg(server.pid, signal.SIGTERM)
         server.wait(timeout=10)
 
 
