@@ -37,6 +37,9 @@ class Sim3Config(BaseModel):
     val_fraction: float = Field(0.1, ge=0, lt=1)  # held-out share of the images (same split as `finetune`)
     val_block: int = Field(50, ge=1)  # held-out images come in contiguous blocks of this many frames
     seed: int = 0  # seeds the split
+    # False: R = I and s from the scale-only fit (beyond the paper: where the model's own rotation errors at large
+    # motions tilt the fitted R further than the camera's true frame offset, a rotation fit costs precision)
+    fit_rotation: bool = True
 
 
 def _stats(err: np.ndarray) -> dict[str, float | int | None]:
@@ -122,8 +125,8 @@ class Sim3Adapter(MetricAdapter):
         P_tr, G_tr, fail_tr = run(train, "train")
         fit = fit_scale_rotation(P_tr[:, :3, 3], G_tr[:, :3, 3], eps=c.eps, min_pairs=c.min_pairs,
                                  min_translation=c.min_translation_mm / 1000.0)
-        self.s, self.R = fit.s, fit.R
         s0 = fit_scale_only(P_tr[:, :3, 3], G_tr[:, :3, 3], eps=c.eps)
+        self.s, self.R = (fit.s, fit.R) if c.fit_rotation else (s0, np.eye(3))
         P_va, G_va, fail_va = run(split.val, "held-out")
 
         T_c_e = se3.inv(T_e_c)
@@ -150,6 +153,8 @@ class Sim3Adapter(MetricAdapter):
             "R_angle_deg": math.degrees(se3.angle(self.R)),
             "R_rotvec_deg": np.degrees(se3.matrix_to_rotvec(self.R)),
             "scale_only_s": s0,
+            "fit_rotation": c.fit_rotation,
+            "fitted_R_angle_deg": math.degrees(se3.angle(fit.R)),  # the rotation fit's R, kept or not
             "fit": {"n_pairs": fit.n_pairs, "eps": c.eps, "singular_values": fit.singular_values,
                     "failed_estimates": {"train": len(fail_tr), "val": len(fail_va)}},
             "residuals": {"train": residuals(P_tr, G_tr), "val": residuals(P_va, G_va)},

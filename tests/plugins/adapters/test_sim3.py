@@ -37,6 +37,20 @@ def test_fit_recovers_oracle_scale_and_mount_rotation(tmp_path):
     assert val["rotation_deg"]["raw"]["mean"] > 0.1
 
 
+def test_scale_only_option_keeps_R_identity(tmp_path):
+    """fit_rotation: false fits the scale alone (R = I); the rotation fit's angle is still reported."""
+    ds = SceneDataset(write_dataset(tmp_path / "d", n=80, T_e_c_true=T_E_C_NOMINAL @ se3.make(R_MOUNT)))
+    est = OracleEstimator(OracleConfig(scale=0.37, metric=False, translation_noise_mm=0.1, seed=3))
+    ad = Sim3Adapter(Sim3Config(val_fraction=0.2, val_block=5, fit_rotation=False))
+    report = ad.fit(est, ds, ds.T_e_c, progress=False)
+    np.testing.assert_array_equal(ad.R, np.eye(3))
+    assert ad.s == pytest.approx(report["scale_only_s"]) and ad.s == pytest.approx(1 / 0.37, rel=2e-2)
+    assert report["fit_rotation"] is False
+    assert report["fitted_R_angle_deg"] == pytest.approx(np.degrees(se3.angle(R_MOUNT)), abs=0.1)
+    val = report["residuals"]["val"]["translation_mm"]
+    assert val["sim3"]["mean"] == pytest.approx(val["scale_only"]["mean"])
+
+
 def test_apply_inverts_the_distortion_it_was_fitted_on():
     """A pose distorted by (s, R) -- t_hat = R^T t / s, R_hat = R^T R_true R -- maps back exactly."""
     rng = np.random.default_rng(0)
