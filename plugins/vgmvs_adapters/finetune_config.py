@@ -55,6 +55,10 @@ class TrainConfig(_Strict):
     relative_eps_deg: float = Field(0.3, gt=0)
     T_e_c_init: Literal["identity", "nominal"] | list[list[float]] = "identity"  # hand–eye start (paper: identity)
     learn_hand_eye: bool = True  # False: keep T_e_c at its initial value
+    # beyond the paper: "fit" puts a learned scalar on the head's translation, started at the scale-only fit of
+    # the initial head's training predictions (the Sim(3) adapter's s), so training refines a metric model
+    # instead of first rescaling a scale-normalised head ("none": the paper, the head alone learns the scale)
+    translation_scale: Literal["none", "fit"] = "none"
     val_fraction: float = Field(0.1, ge=0, lt=1)  # held-out share of images (same split as sim3)
     val_block: int = Field(50, ge=1)  # held-out images come in contiguous blocks of this many frames
     seed: int = 0  # split, pair sampling, augmentation

@@ -135,11 +135,13 @@ class Trainable(nn.Module):
         super().__init__()
         self.head = camera_head
         self.hand_eye = hand_eye
+        # the head's translation times exp(log_scale) (train.translation_scale: fit); stays 0 otherwise
+        self.log_scale = nn.Parameter(torch.zeros((), dtype=torch.float32), requires_grad=False)
 
-    def forward(self, tokens: list[Tensor | None]) -> tuple[Tensor, Tensor, Tensor]:
+    def forward(self, tokens: list[Tensor | None]) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         enc = self.head(tokens)
         q_ec, t_ec = self.hand_eye()
-        return enc, q_ec, t_ec
+        return enc, q_ec, t_ec, self.log_scale.exp()
 
 
 def lr_factor(step: int, warmup_steps: int, total_steps: int, floor: float) -> float:
@@ -219,6 +221,9 @@ class Trainer:
                    "weight_decay": self.tc.weight_decay}]
         if self.tc.learn_hand_eye:
             groups.append({"params": [hand_eye.rotvec, hand_eye.dt], "lr": self.tc.lr_hand_eye, "weight_decay": 0.0})
+        if self.tc.translation_scale == "fit":
+            self.trainable.log_scale.requires_grad_(True)
+            groups.append({"params": [self.trainable.log_scale], "lr": self.tc.lr_hand_eye, "weight_decay": 0.0})
         self.opt = torch.optim.AdamW(groups)
 
         # data
@@ -233,6 +238,7 @@ class Trainer:
         self._train_cache: dict[tuple[int, int], Tensor] = {}
         self.estimator_info = self.provenance.get("estimator", {"class": type(estimator).__name__})
         self.fingerprint = _fingerprint(cfg, dataset, self.estimator_info)
+        self.scale_init: float | None = None  # translation_scale: fit — the scale training started from
         self.rec = None
 
     # -- helpers -----------------------------------------------------------------------------------------
@@ -281,9 +287,30 @@ class Trainer:
         return self._aggregate(imgs), t_data
 
     def _predict(self, module: nn.Module, tokens: list) -> tuple[Tensor, Tensor]:
-        enc, q_ec, t_ec = module(tokens)
+        enc, q_ec, t_ec, scale = module(tokens)
         q_cc0, t_cc0 = pose_enc_to_q_t(enc.float(), self.compose)
-        return camera_to_ee(q_cc0, t_cc0, q_ec, t_ec)
+        return camera_to_ee(q_cc0, scale * t_cc0, q_ec, t_ec)
+
+    def _fit_translation_scale(self) -> float:
+        """The scale-only fit (as the sim3 adapter's) of the initial head's camera-frame translations on the
+        training images' true-reference pairs, against the labels in the camera frame of the initial hand–eye."""
+        from vgmvs_adapters.pairs import camera_label
+        from vgmvs_adapters.umeyama import fit_scale_only
+
+        pairs = true_reference_pairs(self.dataset, self.split.train)
+        preds = []
+        with torch.no_grad():
+            for k in range(0, len(pairs), max(1, self.b_local)):
+                p = pairs.take(slice(k, k + max(1, self.b_local)))
+                tokens, _ = self._tokens_for(p.ref, p.cur, None)
+                enc = self.model.camera_head(tokens)
+                preds.append(pose_enc_to_q_t(enc.float(), self.compose)[1].double().cpu().numpy())
+        t_true = camera_label(pairs.label, self.T_e_c_init)[:, :3, 3]
+        s = fit_scale_only(np.concatenate(preds), t_true)
+        if not s > 0:
+            raise ValueError(f"train.translation_scale: fit: the initial head's translations do not follow the "
+                             f"labels (scale-only fit s = {s:.3g}); it needs a pre-trained head, else use 'none'")
+        return s
 
     # -- validation ---------------------------------------------------------------------------------------
     def _prepare_val(self) -> None:
@@ -328,7 +355,8 @@ class Trainer:
         if not self.dist.main:
             return
         state = {"epoch": epoch, "fingerprint": self.fingerprint, "trainable": self.trainable.state_dict(),
-                 "optimizer": self.opt.state_dict(), "scheduler": self.sched.state_dict()}
+                 "optimizer": self.opt.state_dict(), "scheduler": self.sched.state_dict(),
+                 "scale_init": self.scale_init}
         tmp = self.ckpt_path.with_suffix(".tmp")
         torch.save(state, tmp)
         os.replace(tmp, self.ckpt_path)  # atomic: an interrupted save leaves the previous checkpoint
@@ -345,6 +373,7 @@ class Trainer:
         self.trainable.load_state_dict(state["trainable"])
         self.opt.load_state_dict(state["optimizer"])
         self.sched.load_state_dict(state["scheduler"])
+        self.scale_init = state.get("scale_init")
         return int(state["epoch"])
 
     def _csv_rows(self, done: int) -> None:
@@ -409,6 +438,10 @@ class Trainer:
             except Exception as exc:  # logging must not stop a training
                 print(f"warning: rerun logging disabled: {type(exc).__name__}: {exc}")
         self._prepare_val()
+        if done == 0 and tc.translation_scale == "fit":  # every rank fits the same value (same pairs, same head)
+            self.scale_init = self._fit_translation_scale()
+            with torch.no_grad():
+                self.trainable.log_scale.fill_(math.log(self.scale_init))
         if done == 0:
             val = self.validate()
             self._log({"epoch": 0, "step": 0, **val, **self._T_e_c_row()})
@@ -513,6 +546,8 @@ class Trainer:
             "T_e_c": T_e_c.tolist(),
             "T_e_c_init": self.T_e_c_init.tolist(),
             "T_e_c_calibrated": self.T_e_c_calibrated.tolist(),
+            "translation_scale": float(self.trainable.log_scale.detach().exp()),
+            "translation_scale_init": self.scale_init,
             "T_e_c_error_to_true": (None if (e := self._T_e_c_error(T_e_c)) is None
                                     else {"translation_mm": e[0], "rotation_deg": e[1]}),
             "val": {k: last.get(k) for k in ("val_t_mm_mean", "val_t_mm_median", "val_R_deg_mean",

@@ -132,6 +132,36 @@ def test_adapter_loads_artifact_into_estimator(tmp_path, data):
         ad.attach(wrong)
 
 
+def test_translation_scale_fit_starts_at_the_scale_only_fit_and_is_applied(tmp_path, data):
+    """translation_scale: fit — training starts from the scale-only fit of the initial head's predictions; the
+    artifact's scale is applied at inference, so the estimator reproduces the trainer's held-out error."""
+    from vgmvs_adapters.pairs import camera_label
+    from vgmvs_adapters.umeyama import fit_scale_only
+    from vgmvs_vggt.estimator import VggtOmegaEstimator
+    from vgmvs_vggt.estimator_config import VggtOmegaConfig
+
+    ds = SceneDataset(data)
+    split = split_indices(len(ds), ds.reference_index, 0.25, 3, 0)
+    est = VggtOmegaEstimator(VggtOmegaConfig(preset="vggt_omega_tiny", allow_random_weights=True, device="cpu"))
+    est.set_reference(dataset_frame(ds, ds.reference_index))
+    t_pred = np.array([est.estimate(dataset_frame(ds, int(i))).T_c_c0[:3, 3] for i in split.train])
+    t_true = camera_label(np.array([ds.label_T_ei_e0(int(i)) for i in split.train]), ds.T_e_c)[:, :3, 3]
+    s0 = fit_scale_only(t_pred, t_true)
+    assert s0 > 0  # the seeded random head's translations follow the labels a little (else the fit refuses)
+    out = _train(tmp_path, data, name="scaled", epochs=2, translation_scale="fit", T_e_c_init="nominal")
+    meta = read_artifact_meta(out)
+    assert meta["translation_scale_init"] == pytest.approx(s0, rel=1e-2)
+    assert meta["translation_scale"] != 1.0
+    ad = FinetuneAdapter(FinetuneConfig(path=str(out)))
+    ad.attach(est)
+    errs = []
+    for i in split.val:
+        r = ad.apply(est.estimate(dataset_frame(ds, int(i))))
+        T_e_e0 = ad.T_e_c @ r.T_c_c0 @ se3.inv(ad.T_e_c)
+        errs.append(np.linalg.norm(T_e_e0[:3, 3] - ds.label_T_ei_e0(int(i))[:3, 3]) * 1000)
+    assert np.mean(errs) == pytest.approx(meta["val"]["val_t_mm_mean"], abs=1e-3)
+
+
 def test_adapter_errors_are_clear(tmp_path):
     with pytest.raises(FileNotFoundError, match="vgmvs adapt"):
         FinetuneAdapter(FinetuneConfig(path=str(tmp_path / "missing.safetensors")))
