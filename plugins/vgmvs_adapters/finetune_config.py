@@ -44,6 +44,7 @@ class TrainConfig(_Strict):
     grad_clip: float | None = Field(1.0, gt=0)  # max global gradient norm; None: no clipping
     p_id: float = Field(0.01, ge=0, le=1)  # pair an image with itself (identity label)
     p_rand: float = Field(0.5, ge=0, le=1)  # else, with this probability: another random training image as reference
+    p_ref_id: float = Field(0.0, ge=0, le=1)  # beyond the paper: the reference paired with itself (the fixed point)
     lambda_t: float = Field(1.0, ge=0)  # weight of L_t (eq:loss_total)
     lambda_R: float = Field(1.0, ge=0)  # weight of L_R
     d_max_m: float = Field(0.3, gt=0)  # d_max of eq:loss_translation (metres)

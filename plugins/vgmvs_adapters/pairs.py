@@ -77,11 +77,13 @@ def true_reference_pairs(ds: SceneDataset, indices: np.ndarray) -> Pairs:
 
 
 def sample_pairs(
-    ds: SceneDataset, train: np.ndarray, n: int, *, p_id: float, p_rand: float, rng: np.random.Generator
+    ds: SceneDataset, train: np.ndarray, n: int, *, p_id: float, p_rand: float, rng: np.random.Generator,
+    p_ref_id: float = 0.0,
 ) -> Pairs:
     """``n`` training pairs (paper Sec. III-D): current images go through a shuffled pass over ``train``; then,
     with ``p_id`` the image is paired with itself (identity label), else with ``p_rand`` with another random
-    training image as the reference, else with the true reference (label eq:gt_delta)."""
+    training image as the reference, else with the true reference (label eq:gt_delta). Beyond the paper, with
+    ``p_ref_id`` a pair is the reference with itself (the servo loop's fixed point; drawn last, after the rest)."""
     train = np.asarray(train, dtype=np.int64)
     if len(train) == 0:
         raise ValueError("no training images to sample pairs from")
@@ -102,6 +104,10 @@ def sample_pairs(
     T_w_ref = np.where((kind == KIND_TRUE)[:, None, None], ds.T_w_e0[None], T_w_e[ref])
     label = inv_cur @ T_w_ref
     label[kind == KIND_ID] = np.eye(4)
+    if p_ref_id > 0:  # its own draws, so p_ref_id = 0 leaves every other pair as it was
+        at_ref = rng.random(n) < p_ref_id
+        ref[at_ref] = cur[at_ref] = ds.reference_index
+        kind[at_ref], label[at_ref] = KIND_ID, np.eye(4)
     return Pairs(ref.astype(np.int64), cur, kind.astype(np.int64), label)
 
 

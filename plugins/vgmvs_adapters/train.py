@@ -454,7 +454,8 @@ class Trainer:
                 break
             rng = np.random.default_rng([tc.seed, epoch])
             n = self.steps * tc.batch_size
-            pairs = sample_pairs(self.dataset, self.split.train, n, p_id=tc.p_id, p_rand=tc.p_rand, rng=rng)
+            pairs = sample_pairs(self.dataset, self.split.train, n, p_id=tc.p_id, p_rand=tc.p_rand, rng=rng,
+                                 p_ref_id=tc.p_ref_id)
             params = aug.draw_params(self.cfg.augment, 2 * n, rng).reshape(n, 2, -1) \
                 if self.cfg.augment.enabled else None
             q_lab, t_lab = _labels(pairs, self.device)

@@ -164,6 +164,21 @@ def test_pair_sampling_probabilities_and_labels(tmp_path):
             np.testing.assert_allclose(p.label[k], se3.inv(ds.T_w_e[i]) @ ds.T_w_e[j], atol=1e-12)
 
 
+def test_reference_identity_pairs(tmp_path):
+    """p_ref_id: that share of the pairs is (reference, reference) with the identity label; 0 changes nothing."""
+    ds = SceneDataset(write_dataset(tmp_path / "d", n=30))
+    split = split_indices(len(ds), ds.reference_index, 0.2, block=3, seed=0)
+    base = sample_pairs(ds, split.train, 20000, p_id=0.05, p_rand=0.0, rng=np.random.default_rng(0))
+    again = sample_pairs(ds, split.train, 20000, p_id=0.05, p_rand=0.0, rng=np.random.default_rng(0), p_ref_id=0.0)
+    np.testing.assert_array_equal(base.cur, again.cur)
+    p = sample_pairs(ds, split.train, 20000, p_id=0.05, p_rand=0.0, rng=np.random.default_rng(0), p_ref_id=0.2)
+    at_ref = (p.cur == ds.reference_index) & (p.ref == ds.reference_index)
+    assert at_ref.mean() == pytest.approx(0.2, abs=0.01)
+    assert (p.kind[at_ref] == KIND_ID).all()
+    np.testing.assert_allclose(p.label[at_ref], np.broadcast_to(np.eye(4), (int(at_ref.sum()), 4, 4)))
+    np.testing.assert_array_equal(p.cur[~at_ref], base.cur[~at_ref])  # the other pairs are the same draws
+
+
 def test_lr_warmup_then_cosine():
     assert lr_factor(0, 10, 100, 0.0) == pytest.approx(0.1)
     assert lr_factor(9, 10, 100, 0.0) == pytest.approx(1.0)
