@@ -13,12 +13,12 @@ robot:
   mount_error_deg: [0.5, -0.3, 0.4]
 estimator:
   type: vggt_omega
-  checkpoint: models/vggt_omega_small_sim/model.safetensors  # vgmvs pretrain run configs/pretrain/vggt_omega_small_sim.yaml --out runs/pretrain
+  checkpoint: models/vggt_omega_small_scenes/model.safetensors  # the task-scene stand-in (models/vggt_omega_small_scenes/MODEL_CARD.md)
   long_side: 160  # 240x320 camera -> 128x160 model input, as pre-trained
   threads: 1
 adapter:
   type: finetune
-  path: artifacts/cable_picking/finetune.safetensors  # vgmvs adapt configs/adapt/finetune_vggt_omega_small.yaml --dataset data/cable_picking --out artifacts/cable_picking/finetune.safetensors
+  path: artifacts/cable_picking/standin/finetune.safetensors  # artifacts.yaml: the command that makes it
 controller:
   type: pbvs
 loop:

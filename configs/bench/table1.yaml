@@ -53,19 +53,19 @@ methods:  # the same settings as the per-scene run configs (configs/<task>_<meth
     controller: {type: ibvs, gain: 30.0, interaction: current}
   vgmvs_sim3:
     label: VGM-VS w/o FT
-    weights: "VGGT-Ω small preset pre-trained in simulation (models/vggt_omega_small_sim) + Sim(3) fitted per scene"
+    weights: "VGGT-Ω small preset, task-scene stand-in (models/vggt_omega_small_scenes) + Sim(3) fitted per scene"
     estimator: &vggt
       type: vggt_omega
-      checkpoint: models/vggt_omega_small_sim/model.safetensors  # vgmvs pretrain (see its MODEL_CARD.md)
+      checkpoint: models/vggt_omega_small_scenes/model.safetensors  # vgmvs pretrain (see its MODEL_CARD.md)
       long_side: 160  # 240x320 camera -> 128x160 model input, as pre-trained
       threads: 1
-    adapter: {type: sim3, path: "artifacts/{task}/sim3.json"}
+    adapter: {type: sim3, path: "artifacts/{task}/standin/sim3.json"}
     controller: {type: pbvs}
   vgmvs_ft:
     label: VGM-VS
-    weights: "VGGT-Ω small preset pre-trained in simulation + camera head and hand–eye fine-tuned per scene"
+    weights: "VGGT-Ω small preset, task-scene stand-in + camera head and hand–eye fine-tuned per scene"
     estimator: *vggt
-    adapter: {type: finetune, path: "artifacts/{task}/finetune.safetensors"}
+    adapter: {type: finetune, path: "artifacts/{task}/standin/finetune.safetensors"}
     controller: {type: pbvs}
   oracle:
     label: Oracle (ground truth)

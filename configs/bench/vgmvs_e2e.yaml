@@ -25,24 +25,24 @@ settings:
 methods:
   vgmvs_sim3:
     label: VGM-VS w/o FT
-    weights: VGGT-Ω small preset pre-trained in simulation (models/vggt_omega_small_sim) + Sim(3) fitted per scene
+    weights: VGGT-Ω small preset, task-scene stand-in (models/vggt_omega_small_scenes) + Sim(3) fitted per scene
     estimator: &id001
       type: vggt_omega
-      checkpoint: models/vggt_omega_small_sim/model.safetensors
+      checkpoint: models/vggt_omega_small_scenes/model.safetensors
       long_side: 160
       threads: 1
     adapter:
       type: sim3
-      path: artifacts/{task}/sim3.json
+      path: artifacts/{task}/standin/sim3.json
     controller:
       type: pbvs
   vgmvs_ft:
     label: VGM-VS
-    weights: VGGT-Ω small preset pre-trained in simulation + camera head and hand–eye fine-tuned per scene
+    weights: VGGT-Ω small preset, task-scene stand-in + camera head and hand–eye fine-tuned per scene
     estimator: *id001
     adapter:
       type: finetune
-      path: artifacts/{task}/finetune.safetensors
+      path: artifacts/{task}/standin/finetune.safetensors
     controller:
       type: pbvs
 tasks:
