@@ -298,8 +298,11 @@ def test_resume_refuses_a_changed_config_and_fresh_run_refuses_a_used_dir(tmp_pa
     changed["methods"]["exact"]["estimator"]["translation_noise_mm"] = 0.1
     with pytest.raises(ConfigError, match=r"different config.*methods\.exact\.estimator\.translation_noise_mm"):
         run_bench(parse_bench_config(changed), tmp_path, resume=True)
-    with pytest.raises(ConfigError, match="plan changed"):
-        run_bench(parse_bench_config(doc), tmp_path, resume=True, trials=2)
+    grown = run_bench(parse_bench_config(doc), tmp_path, resume=True, trials=2)  # the same config, more trials
+    assert grown.ran == 1 and grown.results["complete"] and len(grown.results["trials"]) == 2
+    first = [t for t in again.results["trials"] if t["id"].endswith("/0")]
+    assert [t for t in grown.results["trials"] if t["id"].endswith("/0")] == first  # kept, not run again
+    assert run_bench(parse_bench_config(doc), tmp_path, resume=True, trials=1).ran == 0  # and narrows back
     with pytest.raises(ConfigError, match="no bench to resume"):
         run_bench(parse_bench_config(doc), tmp_path / "empty", resume=True)
 

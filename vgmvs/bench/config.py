@@ -317,6 +317,13 @@ def fingerprint(bench: BenchConfig, plan: list[TrialSpec]) -> str:
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
 
+def trial_fingerprint(spec: TrialSpec) -> str:
+    """A hash of what decides one trial's outcome (its id, expanded run config and recording choice); a finished
+    trial counts for a later plan (other --trials / --tasks / --settings / --methods) only if it is unchanged."""
+    doc = [spec.id, spec.run, spec.record]
+    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
+
+
 def diff_paths(a: Any, b: Any, prefix: str = "", limit: int = 10) -> list[str]:
     """Dotted paths where two JSON-like documents differ (at most ``limit``)."""
     out: list[str] = []

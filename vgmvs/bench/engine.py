@@ -24,7 +24,7 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
-from vgmvs.bench.config import BenchConfig, TrialSpec, diff_paths, fingerprint
+from vgmvs.bench.config import BenchConfig, TrialSpec, diff_paths, fingerprint, trial_fingerprint
 from vgmvs.config import ConfigError
 
 LOG_NAME = "trials.jsonl"
@@ -76,21 +76,26 @@ def prepare_dir(out_dir: Path, bench: BenchConfig, plan: list[TrialSpec], resume
         raise ConfigError(f"--resume: {out_dir} holds no bench to resume ({STATE_NAME} missing); run without "
                           f"--resume to start one")
     old = json.loads(state_path.read_text())
+    finished = read_log(log_path)
     if old.get("fingerprint") != fp:
         changed = diff_paths(old.get("config"), state["config"])
-        what = []
         if changed:
-            what.append("config fields changed: " + ", ".join(changed))
-        if old.get("trials") != len(plan) or old.get("filters") != filters:
-            what.append(f"plan changed: {old.get('trials')} trials with filters {old.get('filters')} then, "
-                        f"{len(plan)} trials with filters {filters} now (--trials/--tasks/--settings/--methods)")
-        if not what:
-            what.append("the expanded trial configs differ (a plugin default or a {task} substitution changed)")
-        raise ConfigError(f"--resume: the bench in {out_dir} was started with a different config "
-                          f"(fingerprint {old.get('fingerprint')} then, {fp} now); " + "; ".join(what)
-                          + ". Resume with the same config and options, or start a new bench with another --out.")
+            raise ConfigError(f"--resume: the bench in {out_dir} was started with a different config "
+                              f"(fingerprint {old.get('fingerprint')} then, {fp} now); config fields changed: "
+                              + ", ".join(changed) + ". Resume with the same config, or start a new bench with "
+                              "another --out.")
+        # the same config with other --trials/--tasks/--settings/--methods: the bench grows (or narrows) to the
+        # new plan; a finished trial counts if the new plan holds it unchanged (its trial fingerprint)
+        wanted = {t.id: trial_fingerprint(t) for t in plan}
+        keep = sum(1 for k, v in finished.items() if wanted.get(k) and v.get("trial_fingerprint") == wanted[k])
+        print(f"--resume: {out_dir} continues with another plan ({old.get('trials')} trials with filters "
+              f"{old.get('filters')} then, {len(plan)} with {filters} now); {keep} finished trials count for it",
+              file=sys.stderr)
+        state_path.write_text(json.dumps(state, indent=2) + "\n")
+        return {k: v for k, v in finished.items()
+                if wanted.get(k) and v.get("trial_fingerprint") == wanted[k] and v.get("reason") != "error"}
     ids = {t.id for t in plan}
-    return {k: v for k, v in read_log(log_path).items() if k in ids and v.get("reason") != "error"}
+    return {k: v for k, v in finished.items() if k in ids and v.get("reason") != "error"}
 
 
 def _append(log, record: dict[str, Any]) -> None:
@@ -117,8 +122,10 @@ def run_plan(todo: list[TrialSpec], out_dir: Path, *, workers: int = 1, reuse: s
     abort_after = int(os.environ.get(ABORT_ENV, "0") or 0)
     records: list[dict[str, Any]] = []
     out_dir.mkdir(parents=True, exist_ok=True)
+    fingerprints = {t.id: trial_fingerprint(t) for t in todo}
     with open(out_dir / LOG_NAME, "a") as log:
         def finish(rec: dict[str, Any]) -> None:
+            rec.setdefault("trial_fingerprint", fingerprints.get(rec["id"]))
             _append(log, rec)
             records.append(rec)
             if on_done is not None:
