@@ -21,16 +21,22 @@
     && vgmvs pretrain export runs/standin/checkpoint.pt --out models/vggt_omega_small_scenes/model.safetensors
     (the bundled file took eight stages, one of them with on-loop views from `vgmvs pretrain scene-dagger`:
     models/vggt_omega_small_scenes/MODEL_CARD.md)
+- path: models/vggt_omega_small_scenes_cables/model.safetensors
+  made_by: >-
+    vgmvs pretrain scene-train configs/pretrain/vggt_omega_small_scenes.yaml --out runs/standin_i
+    --set train.init=models/vggt_omega_small_scenes/model.safetensors (and the other overrides of stage I:
+    models/vggt_omega_small_scenes_cables/MODEL_CARD.md) && cp runs/standin_i/model.safetensors
+    models/vggt_omega_small_scenes_cables/
 - path: artifacts/{scene}/standin/sim3.json
   made_by: >-
     vgmvs collect configs/collect/{scene}.yaml --out data/{scene} --set capture.thin=18 --set capture.control_hz=60
     && vgmvs adapt configs/adapt/sim3_vggt_omega_small.yaml --dataset data/{scene}
     --set estimator.checkpoint=models/vggt_omega_small_scenes/model.safetensors
     --out artifacts/{scene}/standin/sim3.json
+    (cable scenes: --set estimator.checkpoint=models/vggt_omega_small_scenes_cables/model.safetensors)
 - path: artifacts/{scene}/standin/finetune.safetensors
   made_by: >-
     vgmvs collect configs/collect/{scene}.yaml --out data/{scene} --set capture.thin=18 --set capture.control_hz=60
-    && vgmvs adapt configs/adapt/finetune_vggt_omega_small_cpu.yaml --dataset data/{scene}
-    --set estimator.checkpoint=models/vggt_omega_small_scenes/model.safetensors
-    --set adapter.train.loss=relative --set adapter.train.p_id=0.05
+    && vgmvs adapt configs/adapt/finetune_vggt_omega_small_standin.yaml --dataset data/{scene}
     --out artifacts/{scene}/standin/finetune.safetensors
+    (cable scenes: --set estimator.checkpoint=models/vggt_omega_small_scenes_cables/model.safetensors)

@@ -13,7 +13,7 @@ robot:
   mount_error_deg: [0.5, -0.3, 0.4]
 estimator:
   type: vggt_omega
-  checkpoint: models/vggt_omega_small_scenes/model.safetensors  # the task-scene stand-in (models/vggt_omega_small_scenes/MODEL_CARD.md)
+  checkpoint: models/vggt_omega_small_scenes_cables/model.safetensors  # the cable scenes' stand-in (models/vggt_omega_small_scenes_cables/MODEL_CARD.md)
   long_side: 160  # 240x320 camera -> 128x160 model input, as pre-trained
   threads: 1
 adapter:

@@ -3,9 +3,10 @@
 # (the paper runs 100 trials per pose-perturbation setting and 20 per scene disturbance: omit --trials)
 # One method at a time: --methods oracle; one task: --tasks ram_insertion; `--dry-run` lists the plan.
 #
-# VGM-VS artifacts: the pre-trained model is the project's own small VGGT-Ω (`vgmvs pretrain`), adapted to each
-# scene with `vgmvs collect` + `vgmvs adapt` (sim3 / finetune). Their paths below use {task}, replaced by the
-# task name; make them with the commands in models/vggt_omega_small_sim/MODEL_CARD.md before benchmarking.
+# VGM-VS artifacts: the pre-trained model is the project's task-scene stand-in for VGGT-Ω (`vgmvs pretrain
+# scene-train`, models/vggt_omega_small_scenes/MODEL_CARD.md), adapted to each scene with `vgmvs collect` +
+# `vgmvs adapt` (sim3 / finetune). Their paths below use {task}, replaced by the task name; artifacts.yaml gives
+# the commands that make them.
 name: "Table I in simulation (vgmvs)"
 seed: 0
 loop:  # paper Sec. IV-B: converged below 0.3 mm / 0.3 deg; non-convergent after one minute; 30 Hz
@@ -98,6 +99,9 @@ tasks:
       mount_error_deg: [0.5, -0.3, 0.4]
     settings: [large, dynamic]
     methods: [orb_ibvs, artvs, vgmvs_sim3, vgmvs_ft, oracle]
+    overrides:  # the cable scenes' own stand-in (models/vggt_omega_small_scenes_cables/MODEL_CARD.md)
+      vgmvs_sim3: {estimator: {checkpoint: models/vggt_omega_small_scenes_cables/model.safetensors}}
+      vgmvs_ft: {estimator: {checkpoint: models/vggt_omega_small_scenes_cables/model.safetensors}}
     notes: "weakly textured: the paper reports the feature baselines as inapplicable (too few correspondences);
       here they run and their failures are counted (reason estimator_failed)."
   cable_insertion:
@@ -111,7 +115,15 @@ tasks:
       mount_error_deg: [0.5, -0.3, 0.4]
     settings: [large, dynamic]
     methods: [orb_ibvs, artvs, vgmvs_sim3, vgmvs_ft, oracle]
+    overrides:  # the cable scenes' own stand-in (models/vggt_omega_small_scenes_cables/MODEL_CARD.md)
+      vgmvs_sim3: {estimator: {checkpoint: models/vggt_omega_small_scenes_cables/model.safetensors}}
+      vgmvs_ft: {estimator: {checkpoint: models/vggt_omega_small_scenes_cables/model.safetensors}}
     notes: "weakly textured: the paper reports the feature baselines as inapplicable (too few correspondences);
       here they run and their failures are counted (reason estimator_failed)."
+
+# beyond the paper: the VGM-VS trials again with the premature-convergence guard (docs/loop.md), a second table
+guard:
+  loop: {converge_ticks: 3}
+  methods: [vgmvs_sim3, vgmvs_ft]
 
 plot: {task: ram_insertion, setting: large, trial: 0}  # Fig. 3: RAM insertion under large perturbation

@@ -1,9 +1,10 @@
-# VGM-VS end to end (issue 7): both VGM-VS variants, every task scene, small and large perturbations,
-# the paper's protocol (non-convergent after 60 s of simulated time).
+# VGM-VS end to end (issues 7, 13): both VGM-VS variants with the task-scene stand-in, every task scene, small
+# and large perturbations, the paper's protocol (non-convergent after 60 s of simulated time), plus the
+# premature-convergence guard table.
 #   vgmvs bench configs/bench/vgmvs_e2e.yaml --settings large --trials 20 --workers 2 --out runs/vgmvs_e2e
-# Needs models/vggt_omega_small_sim/model.safetensors and artifacts/<task>/{sim3.json,finetune.safetensors}
-# (docs/end_to_end.md).
-name: 'VGM-VS end to end (issue 7): small and large perturbations, 3 scenes'
+# Needs models/vggt_omega_small_scenes/model.safetensors and artifacts/<task>/standin/{sim3.json,
+# finetune.safetensors} (artifacts.yaml; docs/end_to_end.md).
+name: 'VGM-VS end to end with the task-scene stand-in: small and large perturbations, 3 scenes'
 seed: 0
 loop:
   rate_hz: 30
@@ -98,6 +99,13 @@ tasks:
     methods:
     - vgmvs_sim3
     - vgmvs_ft
+    overrides:  # the cable scenes' own stand-in (models/vggt_omega_small_scenes_cables/MODEL_CARD.md)
+      vgmvs_sim3:
+        estimator:
+          checkpoint: models/vggt_omega_small_scenes_cables/model.safetensors
+      vgmvs_ft:
+        estimator:
+          checkpoint: models/vggt_omega_small_scenes_cables/model.safetensors
   cable_insertion:
     label: Cable insertion
     scene:
@@ -124,6 +132,16 @@ tasks:
     methods:
     - vgmvs_sim3
     - vgmvs_ft
+    overrides:  # the cable scenes' own stand-in (models/vggt_omega_small_scenes_cables/MODEL_CARD.md)
+      vgmvs_sim3:
+        estimator:
+          checkpoint: models/vggt_omega_small_scenes_cables/model.safetensors
+      vgmvs_ft:
+        estimator:
+          checkpoint: models/vggt_omega_small_scenes_cables/model.safetensors
+guard:  # beyond the paper: the same trials with the premature-convergence guard, a second table
+  loop:
+    converge_ticks: 3
 plot:
   task: ram_insertion
   setting: large
