@@ -148,8 +148,10 @@ def test_translation_scale_fit_starts_at_the_scale_only_fit_and_is_applied(tmp_p
     t_true = camera_label(np.array([ds.label_T_ei_e0(int(i)) for i in split.train]), ds.T_e_c)[:, :3, 3]
     s0 = fit_scale_only(t_pred, t_true)
     assert s0 > 0  # the seeded random head's translations follow the labels a little (else the fit refuses)
-    out = _train(tmp_path, data, name="scaled", epochs=2, translation_scale="fit", T_e_c_init="nominal")
+    out = _train(tmp_path, data, name="scaled", epochs=2, translation_scale="fit", T_e_c_init="nominal",
+                 loss="relative", p_ref_id=0.2)  # the stand-in recipe's switches, end to end
     meta = read_artifact_meta(out)
+    assert meta["train"]["loss"] == "relative" and meta["train"]["p_ref_id"] == 0.2
     assert meta["translation_scale_init"] == pytest.approx(s0, rel=1e-2)
     assert meta["translation_scale"] != 1.0
     ad = FinetuneAdapter(FinetuneConfig(path=str(out)))
