@@ -84,14 +84,13 @@ class FinetuneAdapter(MetricAdapter):
     def apply(self, estimate: RelativePose) -> RelativePose:
         if not self._attached:
             raise RuntimeError("FinetuneAdapter.attach(estimator) must be called before apply()")
+        T, info = estimate.T_c_c0, {**estimate.info, "adapter": "finetune"}
         scale = float(self.meta.get("translation_scale", 1.0))  # train.translation_scale: fit (1: the paper's head)
-        if scale == 1.0:
-            return RelativePose(T_c_c0=estimate.T_c_c0, metric=True, info={**estimate.info, "adapter": "finetune"})
-        T = estimate.T_c_c0.copy()
-        T[:3, 3] *= scale
-        info = {**estimate.info, "adapter": "finetune"}
-        if "sym_dt" in info:  # symmetric inference's disagreement is a length: scaled like the translation
-            info["sym_dt"] = scale * float(info["sym_dt"])
+        if scale != 1.0:
+            T = T.copy()
+            T[:3, 3] *= scale
+            if "sym_dt" in info:  # symmetric inference's disagreement is a length: scaled like the translation
+                info["sym_dt"] = scale * float(info["sym_dt"])
         return RelativePose(T_c_c0=T, metric=True, info=info)
 
     def run_training(self, *, estimator_entry, estimator_config, dataset, T_e_c: np.ndarray, out: Path,

@@ -46,7 +46,16 @@ from vgmvs_adapters.losses import (
     pose_loss,
     relative_pose_loss,
 )
-from vgmvs_adapters.pairs import KIND_ID, KIND_RAND, Pairs, sample_pairs, split_indices, true_reference_pairs
+from vgmvs_adapters.pairs import (
+    KIND_ID,
+    KIND_RAND,
+    Pairs,
+    camera_label,
+    sample_pairs,
+    split_indices,
+    true_reference_pairs,
+)
+from vgmvs_adapters.umeyama import fit_scale_only
 
 ARTIFACT_FORMAT = "vgmvs-finetune/1"
 CSV_FIELDS = ["epoch", "step", "lr", "loss", "loss_t", "loss_R", "val_t_mm_mean", "val_t_mm_median",
@@ -294,16 +303,13 @@ class Trainer:
     def _fit_translation_scale(self) -> float:
         """The scale-only fit (as the sim3 adapter's) of the initial head's camera-frame translations on the
         training images' true-reference pairs, against the labels in the camera frame of the initial hand–eye."""
-        from vgmvs_adapters.pairs import camera_label
-        from vgmvs_adapters.umeyama import fit_scale_only
-
         pairs = true_reference_pairs(self.dataset, self.split.train)
         preds = []
         with torch.no_grad():
             for k in range(0, len(pairs), max(1, self.b_local)):
                 p = pairs.take(slice(k, k + max(1, self.b_local)))
                 tokens, _ = self._tokens_for(p.ref, p.cur, None)
-                enc = self.model.camera_head(tokens)
+                enc = self.trainable.head(tokens)
                 preds.append(pose_enc_to_q_t(enc.float(), self.compose)[1].double().cpu().numpy())
         t_true = camera_label(pairs.label, self.T_e_c_init)[:, :3, 3]
         s = fit_scale_only(np.concatenate(preds), t_true)

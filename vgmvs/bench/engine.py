@@ -87,13 +87,13 @@ def prepare_dir(out_dir: Path, bench: BenchConfig, plan: list[TrialSpec], resume
         # the same config with other --trials/--tasks/--settings/--methods: the bench grows (or narrows) to the
         # new plan; a finished trial counts if the new plan holds it unchanged (its trial fingerprint)
         wanted = {t.id: trial_fingerprint(t) for t in plan}
-        keep = sum(1 for k, v in finished.items() if wanted.get(k) and v.get("trial_fingerprint") == wanted[k])
+        kept = {k: v for k, v in finished.items()
+                if k in wanted and v.get("trial_fingerprint") == wanted[k] and v.get("reason") != "error"}
         print(f"--resume: {out_dir} continues with another plan ({old.get('trials')} trials with filters "
-              f"{old.get('filters')} then, {len(plan)} with {filters} now); {keep} finished trials count for it",
-              file=sys.stderr)
+              f"{old.get('filters')} then, {len(plan)} with {filters} now); {len(kept)} finished trials count for "
+              "it", file=sys.stderr)
         state_path.write_text(json.dumps(state, indent=2) + "\n")
-        return {k: v for k, v in finished.items()
-                if wanted.get(k) and v.get("trial_fingerprint") == wanted[k] and v.get("reason") != "error"}
+        return kept
     ids = {t.id for t in plan}
     return {k: v for k, v in finished.items() if k in ids and v.get("reason") != "error"}
 
