@@ -124,10 +124,19 @@ def cmd_scene_train(args) -> int:
     cfg = load_stand_in_config(args.config, args.overrides)
     out = Path(args.out)
     dist = init_distributed(cfg.train.backend)  # under torchrun rank 0 renders, the others wait
-    if dist.main:
-        _stand_in_data(cfg, out / "data", args.workers)
-    dist.barrier()
-    summary = train(cfg, out / "data", out)
+    try:
+        if dist.main:
+            _stand_in_data(cfg, out / "data", args.workers)
+        dist.barrier()
+        summary = train(cfg, out / "data", out)
+        # rank 0 evaluates and saves after the last step; the others wait for it here, so no rank leaves
+        # while the group is still up (a process that exits with a live gloo group aborts in its destructor)
+        dist.barrier()
+    finally:
+        if dist.enabled:
+            import torch.distributed
+
+            torch.distributed.destroy_process_group()
     if not dist.main:
         return 0
     print(json.dumps(summary["held_out"], indent=2))
