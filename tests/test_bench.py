@@ -285,7 +285,7 @@ def test_killed_bench_resumes_to_the_same_results(tmp_path):
     assert main_table[0] == main_table[1]
 
 
-def test_resume_refuses_a_changed_config_and_fresh_run_refuses_a_used_dir(tmp_path):
+def test_resume_grows_and_narrows_and_fresh_run_refuses_a_used_dir(tmp_path):
     doc = _bench_dict(trials=1)
     doc["tasks"]["kin"]["methods"] = ["exact"]
     doc["tasks"]["kin"]["settings"] = ["small"]
@@ -294,10 +294,6 @@ def test_resume_refuses_a_changed_config_and_fresh_run_refuses_a_used_dir(tmp_pa
         run_bench(parse_bench_config(doc), tmp_path)
     again = run_bench(parse_bench_config(doc), tmp_path, resume=True)
     assert again.ran == 0 and again.results["complete"]
-    changed = json.loads(json.dumps(doc))
-    changed["methods"]["exact"]["estimator"]["translation_noise_mm"] = 0.1
-    with pytest.raises(ConfigError, match=r"different config.*methods\.exact\.estimator\.translation_noise_mm"):
-        run_bench(parse_bench_config(changed), tmp_path, resume=True)
     grown = run_bench(parse_bench_config(doc), tmp_path, resume=True, trials=2)  # the same config, more trials
     assert grown.ran == 1 and grown.results["complete"] and len(grown.results["trials"]) == 2
     first = [t for t in again.results["trials"] if t["id"].endswith("/0")]
@@ -305,6 +301,28 @@ def test_resume_refuses_a_changed_config_and_fresh_run_refuses_a_used_dir(tmp_pa
     assert run_bench(parse_bench_config(doc), tmp_path, resume=True, trials=1).ran == 0  # and narrows back
     with pytest.raises(ConfigError, match="no bench to resume"):
         run_bench(parse_bench_config(doc), tmp_path / "empty", resume=True)
+
+
+def test_resume_after_a_config_edit_reruns_only_the_trials_it_changed(tmp_path, capsys):
+    doc = _bench_dict(trials=1)
+    doc["tasks"]["kin"]["methods"] = ["exact", "noisy"]
+    doc["tasks"]["kin"]["settings"] = ["small"]
+    first = run_bench(parse_bench_config(doc), tmp_path)
+    assert first.ran == 2
+    before = {t["id"]: t for t in first.results["trials"]}
+    changed = json.loads(json.dumps(doc))
+    changed["methods"]["noisy"]["estimator"]["translation_noise_mm"] = 0.1
+    capsys.readouterr()
+    again = run_bench(parse_bench_config(changed), tmp_path, resume=True)
+    assert "methods.noisy.estimator.translation_noise_mm" in capsys.readouterr().err
+    assert again.ran == 1  # the noisy trial, whose run the edit changed
+    after = {t["id"]: t for t in again.results["trials"]}
+    assert set(after) == set(before)
+    exact = next(k for k in after if "/exact/" in k)
+    assert after[exact] == before[exact]  # kept, not run again
+    assert json.loads((tmp_path / "bench.json").read_text())["config"]["methods"]["noisy"]["estimator"][
+        "translation_noise_mm"] == 0.1
+    assert run_bench(parse_bench_config(changed), tmp_path, resume=True).ran == 0
 
 
 def test_cli_bench_and_shipped_configs(tmp_path, capsys, registry):

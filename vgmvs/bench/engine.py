@@ -2,9 +2,12 @@
 
 ``DIR/trials.jsonl`` gets one line per finished trial as soon as it finishes (written by the parent only,
 flushed and fsynced), so a bench that is killed loses at most the trials in flight. ``DIR/bench.json`` holds the
-config and the plan's fingerprint; ``--resume`` refuses when they changed. Trials recorded with reason "error"
-(a component raised, or a Ray worker was lost twice) are run again on resume. The log is the same whichever
-backend wrote it, so a bench started with one backend resumes with the other.
+config and the plan's fingerprint. ``--resume`` with another config or plan keeps a finished trial only if its
+trial fingerprint (id, expanded run config, recording) is unchanged, so an edit reruns the trials it changed and
+nothing else. The fingerprint holds file paths, not their contents: a checkpoint overwritten in place is not
+noticed. Trials recorded with reason "error" (a component raised, or a Ray worker was lost twice) are run again
+on resume. The log is the same whichever backend wrote it, so a bench started with one backend resumes with the
+other.
 
 Backends: ``local`` (in this process, or a spawn-context process pool) and ``ray`` (one Ray task per trial on a
 local or existing cluster, the optional extra ``vgmvs[ray]``). A Ray task runs the trial in a scratch folder on
@@ -78,20 +81,18 @@ def prepare_dir(out_dir: Path, bench: BenchConfig, plan: list[TrialSpec], resume
     old = json.loads(state_path.read_text())
     finished = read_log(log_path)
     if old.get("fingerprint") != fp:
-        changed = diff_paths(old.get("config"), state["config"])
-        if changed:
-            raise ConfigError(f"--resume: the bench in {out_dir} was started with a different config "
-                              f"(fingerprint {old.get('fingerprint')} then, {fp} now); config fields changed: "
-                              + ", ".join(changed) + ". Resume with the same config, or start a new bench with "
-                              "another --out.")
-        # the same config with other --trials/--tasks/--settings/--methods: the bench grows (or narrows) to the
-        # new plan; a finished trial counts if the new plan holds it unchanged (its trial fingerprint)
+        # another config, or the same one with other --trials/--tasks/--settings/--methods: the bench moves to
+        # the new plan. A finished trial counts if the new plan holds it unchanged (its trial fingerprint: id,
+        # expanded run config, recording); a trial whose run the edit changed runs again.
         wanted = {t.id: trial_fingerprint(t) for t in plan}
         kept = {k: v for k, v in finished.items()
                 if k in wanted and v.get("trial_fingerprint") == wanted[k] and v.get("reason") != "error"}
-        print(f"--resume: {out_dir} continues with another plan ({old.get('trials')} trials with filters "
-              f"{old.get('filters')} then, {len(plan)} with {filters} now); {len(kept)} finished trials count for "
-              "it", file=sys.stderr)
+        changed = diff_paths(old.get("config"), state["config"])
+        what = (f"a changed config ({', '.join(changed)})" if changed else
+                f"another plan ({old.get('trials')} trials with filters {old.get('filters')} then, {len(plan)} "
+                f"with {filters} now)")
+        print(f"--resume: {out_dir} continues with {what}; {len(kept)} of its {len(finished)} finished trials "
+              "count for it", file=sys.stderr)
         state_path.write_text(json.dumps(state, indent=2) + "\n")
         return kept
     ids = {t.id for t in plan}
