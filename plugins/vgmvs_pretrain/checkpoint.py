@@ -32,12 +32,34 @@ def save(path: Path, model, optimizer, rng: np.random.Generator, step: int, elap
     os.replace(tmp, path)
 
 
+def start_log(path: Path, header: str, step: int) -> None:
+    """Open a training run's CSV log at ``step``: the header for a new run; on resume, the rows logged after the
+    checkpoint are dropped, because those steps are done again."""
+    rows = path.read_text().splitlines()[1:] if path.exists() else []
+    path.write_text(header + "".join(r + "\n" for r in rows if int(r.split(",")[0]) <= step))
+
+
+def start_jsonl_log(path: Path, step: int) -> None:
+    """The same for a JSON-lines log whose records carry a ``step``."""
+    import json
+
+    if path.exists():
+        kept = [line for line in path.read_text().splitlines() if line.strip() and json.loads(line)["step"] <= step]
+        path.write_text("".join(line + "\n" for line in kept))
+
+
+def write_weights(state_dict: dict, out: Path, preset: str, step: int) -> None:
+    """A model's weights as a ``.safetensors`` file with official key names and the preset in its metadata."""
+    from safetensors.torch import save_file
+
+    save_file({k: v.contiguous() for k, v in state_dict.items()}, str(out),
+              metadata={"preset": preset, "variant": "vggt_omega", "steps": str(step)})
+
+
 def export_weights(checkpoint: Path, out: Path, preset: str) -> dict:
     """The model of a training checkpoint as a ``.safetensors`` weights file (official key names)."""
     import torch
-    from safetensors.torch import save_file
 
     state = torch.load(checkpoint, map_location="cpu", weights_only=False)
-    save_file({k: v.contiguous() for k, v in state["model"].items()}, str(out),
-              metadata={"preset": preset, "variant": "vggt_omega", "steps": str(state["step"])})
+    write_weights(state["model"], out, preset, state["step"])
     return {"step": state["step"], "train_minutes": state["elapsed_s"] / 60.0}

@@ -234,7 +234,6 @@ def _anneal(pair: tuple[float, float], progress: float) -> float:
 def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     """Train (or resume) into ``out_dir``; write ``model.safetensors``; return the final held-out summary."""
     import torch
-    from safetensors.torch import save_file
     from tqdm import tqdm
     from vgmvs_adapters.train import init_distributed
     from vgmvs_vggt import build_model, init_random_weights, load_checkpoint, preset
@@ -300,8 +299,9 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
         return result
 
     log_path = out_dir / "train_log.csv"
-    if dist.main and not log_path.exists():
-        log_path.write_text("step,elapsed_s,lr,eps_point_mm,eps_rot_deg,loss,point,rot,qnorm\n")
+    if dist.main:  # on resume the logs restart at the checkpoint's step: the steps after it are done again
+        checkpoint.start_log(log_path, "step,elapsed_s,lr,eps_point_mm,eps_rot_deg,loss,point,rot,qnorm\n", step)
+        checkpoint.start_jsonl_log(out_dir / "eval_log.jsonl", step)
     budget = tc.time_budget_min * 60.0
     scale = float(np.mean([t.scale for t in tasks]))
     last_ckpt, last_eval = elapsed, elapsed
@@ -362,8 +362,7 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     final = log_eval()
     final["symmetric"] = evaluate(torch, model, val, tc.eval_views, symmetric=True)
     weights = out_dir / "model.safetensors"
-    save_file({k: v.contiguous() for k, v in model.state_dict().items()}, str(weights),
-              metadata={"preset": tc.preset, "variant": "vggt_omega", "steps": str(step)})
+    checkpoint.write_weights(model.state_dict(), weights, tc.preset, step)
     summary = {"steps": step, "train_minutes": elapsed / 60.0, "pairs_seen": step * tc.batch_size,
                "train_views": sum(len(t) for t in tasks), "held_out": final, "weights": weights.name, "ddp": ddp}
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")

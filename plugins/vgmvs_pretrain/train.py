@@ -155,7 +155,6 @@ def _lr_at(step: int, cfg) -> float:
 def train(cfg: PretrainConfig, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     """Train (or resume) into ``out_dir``; write ``model.safetensors`` and ``train_log.csv``; return a summary."""
     import torch
-    from safetensors.torch import save_file
     from tqdm import tqdm
     from vgmvs_vggt import build_model, init_random_weights, preset
 
@@ -186,10 +185,7 @@ def train(cfg: PretrainConfig, data_dir: Path, out_dir: Path, progress: bool = T
         checkpoint.save(ckpt, model, opt, rng, step, elapsed)
 
     log_path = out_dir / "train_log.csv"
-    header = "step,elapsed_s,lr,loss,loss_t,loss_q,loss_fov,val_rot_med,val_tdir_med\n"
-    rows = log_path.read_text().splitlines()[1:] if log_path.exists() else []
-    # on resume, drop the rows logged after the checkpoint: those steps are done again
-    log_path.write_text(header + "".join(r + "\n" for r in rows if int(r.split(",")[0]) <= step))
+    checkpoint.start_log(log_path, "step,elapsed_s,lr,loss,loss_t,loss_q,loss_fov,val_rot_med,val_tdir_med\n", step)
     budget = tc.time_budget_min * 60.0
     bar = tqdm(total=tc.max_steps, initial=step, desc="pretrain", unit="step", disable=not progress)
     last_val: dict = {}
@@ -225,8 +221,7 @@ def train(cfg: PretrainConfig, data_dir: Path, out_dir: Path, progress: bool = T
     save_checkpoint()
     final = evaluate(torch, model, val_data)
     weights = out_dir / "model.safetensors"
-    save_file({k: v.contiguous() for k, v in model.state_dict().items()}, str(weights),
-              metadata={"preset": tc.preset, "variant": "vggt_omega", "steps": str(step)})
+    checkpoint.write_weights(model.state_dict(), weights, tc.preset, step)
     summary = {"steps": step, "train_minutes": elapsed / 60.0, "pairs_seen": step * tc.batch_size,
                "train_scenes": cfg.data.train_scenes, "val_scenes": cfg.data.val_scenes,
                "views_per_scene": cfg.data.views_per_scene, "model_hw": list(cfg.data.model_hw),

@@ -146,11 +146,20 @@ def test_scene_data_is_seeded_resumable_and_trains(tmp_path, monkeypatch):
     np.testing.assert_allclose(views.t[0] * views.scale, T_c_c0[:3, 3], atol=1e-6)
     first = train(cfg, out, tmp_path / "run", progress=False)
     assert (tmp_path / "run" / "checkpoint.pt").exists() and first["steps"] >= 1
+    # as if killed after logging steps the checkpoint does not hold: the resumed run logs them again, once
+    with open(tmp_path / "run" / "train_log.csv", "a") as f:
+        f.write(f"{first['steps'] + 1},0,0,0,0,0,0,0,0\n")
+    with open(tmp_path / "run" / "eval_log.jsonl", "a") as f:
+        f.write(json.dumps({"step": first["steps"] + 1}) + "\n")
     longer = cfg.model_copy(update={"train": cfg.train.model_copy(update={"time_budget_min": 0.04})})
     second = train(longer, out, tmp_path / "run", progress=False)
     assert second["steps"] > first["steps"]  # resumed, not restarted
+    steps = [int(r.split(",")[0]) for r in (tmp_path / "run" / "train_log.csv").read_text().splitlines()[1:]]
+    assert steps == list(range(1, second["steps"] + 1))
     lines = (tmp_path / "run" / "eval_log.jsonl").read_text().splitlines()
-    assert len(lines) >= 3 and len(json.loads(lines[-1])["t_rel_by_bin"]) == 6
+    evals = [json.loads(line)["step"] for line in lines]
+    assert evals == sorted(evals) and evals[0] == 0 and evals[-1] == second["steps"] and len(evals) >= 3
+    assert len(json.loads(lines[-1])["t_rel_by_bin"]) == 6
     _check_per_task_errors(tmp_path / "run", out / "val" / "ram_insertion")
     with pytest.raises(FileNotFoundError, match="scene-dagger"):  # on-loop views are made, not rendered here
         train(cfg.model_copy(update={"extra_views": ["on_loop"]}), out, tmp_path / "run2", progress=False)
