@@ -325,6 +325,37 @@ def test_resume_after_a_config_edit_reruns_only_the_trials_it_changed(tmp_path, 
     assert run_bench(parse_bench_config(changed), tmp_path, resume=True).ran == 0
 
 
+def test_input_digests_name_the_files_a_run_reads(tmp_path):
+    from vgmvs.bench.config import input_digests
+
+    weights = tmp_path / "model.safetensors"
+    weights.write_bytes(b"first weights")
+    run = {"estimator": {"type": "x", "checkpoint": str(weights), "note": "not/a/file.json"}, "loop": {"rate_hz": 30}}
+    first = input_digests(run)
+    assert list(first) == [str(weights)] and len(first[str(weights)]) == 16
+    assert input_digests(run, {}) == first
+    weights.write_bytes(b"other weights")  # overwritten in place: same path, another digest
+    assert input_digests(run)[str(weights)] != first[str(weights)]
+
+
+def test_resume_reruns_a_trial_whose_input_files_changed(tmp_path, capsys):
+    doc = _bench_dict(trials=2)
+    doc["tasks"]["kin"]["methods"] = ["exact"]
+    doc["tasks"]["kin"]["settings"] = ["small"]
+    first = run_bench(parse_bench_config(doc), tmp_path)
+    assert first.ran == 2
+    log = tmp_path / LOG_NAME
+    lines = [json.loads(line) for line in log.read_text().splitlines()]
+    assert all(rec["inputs"] == {} for rec in lines)  # the oracle reads no file
+    lines[0]["inputs"] = {"models/x/model.safetensors": "0123456789abcdef"}  # as if it had read one since changed
+    lines[1].pop("inputs")  # a line from before digests were recorded counts as it did
+    log.write_text("".join(json.dumps(rec) + "\n" for rec in lines))
+    capsys.readouterr()
+    again = run_bench(parse_bench_config(doc), tmp_path, resume=True)
+    assert again.ran == 1 and again.results["complete"]
+    assert "models/x/model.safetensors" in capsys.readouterr().err
+
+
 def test_cli_bench_and_shipped_configs(tmp_path, capsys, registry):
     """`vgmvs bench` runs the shipped kinematic config; every shipped bench config parses."""
     from vgmvs.cli import main

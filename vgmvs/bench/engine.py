@@ -4,10 +4,10 @@
 flushed and fsynced), so a bench that is killed loses at most the trials in flight. ``DIR/bench.json`` holds the
 config and the plan's fingerprint. ``--resume`` with another config or plan keeps a finished trial only if its
 trial fingerprint (id, expanded run config, recording) is unchanged, so an edit reruns the trials it changed and
-nothing else. The fingerprint holds file paths, not their contents: a checkpoint overwritten in place is not
-noticed. Trials recorded with reason "error" (a component raised, or a Ray worker was lost twice) are run again
-on resume. The log is the same whichever backend wrote it, so a bench started with one backend resumes with the
-other.
+nothing else. Each line also records a digest of every file its run reads (``inputs``): a trial whose checkpoint
+or artifact was overwritten in place since runs again. Trials recorded with reason "error" (a component raised,
+or a Ray worker was lost twice) are run again on resume. The log is the same whichever backend wrote it, so a
+bench started with one backend resumes with the other.
 
 Backends: ``local`` (in this process, or a spawn-context process pool) and ``ray`` (one Ray task per trial on a
 local or existing cluster, the optional extra ``vgmvs[ray]``). A Ray task runs the trial in a scratch folder on
@@ -27,7 +27,7 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
-from vgmvs.bench.config import BenchConfig, TrialSpec, diff_paths, fingerprint, trial_fingerprint
+from vgmvs.bench.config import BenchConfig, TrialSpec, diff_paths, fingerprint, input_digests, trial_fingerprint
 from vgmvs.config import ConfigError
 
 LOG_NAME = "trials.jsonl"
@@ -80,6 +80,16 @@ def prepare_dir(out_dir: Path, bench: BenchConfig, plan: list[TrialSpec], resume
                           f"--resume to start one")
     old = json.loads(state_path.read_text())
     finished = read_log(log_path)
+    # a trial whose input files (checkpoints, artifacts) changed since it ran runs again; lines written before
+    # the digests were recorded have none and count as before
+    cache: dict = {}
+    digests = {t.id: input_digests(t.run, cache) for t in plan}
+    stale = {k for k, v in finished.items() if k in digests and v.get("inputs") not in (None, digests[k])}
+    if stale:
+        changed_files = sorted({p for k in stale for p, d in finished[k]["inputs"].items() if digests[k].get(p) != d})
+        print(f"--resume: {len(stale)} finished trials read files that changed since ({', '.join(changed_files[:5])}); "
+              "they run again", file=sys.stderr)
+        finished = {k: v for k, v in finished.items() if k not in stale}
     if old.get("fingerprint") != fp:
         # another config, or the same one with other --trials/--tasks/--settings/--methods: the bench moves to
         # the new plan. A finished trial counts if the new plan holds it unchanged (its trial fingerprint: id,
@@ -124,9 +134,12 @@ def run_plan(todo: list[TrialSpec], out_dir: Path, *, workers: int = 1, reuse: s
     records: list[dict[str, Any]] = []
     out_dir.mkdir(parents=True, exist_ok=True)
     fingerprints = {t.id: trial_fingerprint(t) for t in todo}
+    cache: dict = {}
+    inputs = {t.id: input_digests(t.run, cache) for t in todo}
     with open(out_dir / LOG_NAME, "a") as log:
         def finish(rec: dict[str, Any]) -> None:
             rec.setdefault("trial_fingerprint", fingerprints.get(rec["id"]))
+            rec.setdefault("inputs", inputs.get(rec["id"]))
             _append(log, rec)
             records.append(rec)
             if on_done is not None:
