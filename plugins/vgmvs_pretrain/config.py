@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from vgmvs.config import ConfigError, format_validation_error
 
@@ -120,6 +120,9 @@ class StandInTrainConfig(_Strict):
     qnorm_weight: float = Field(0.1, ge=0)
     points: int = Field(256, ge=1)  # reference scene points in the point term
     p_occluder: float = Field(0.2, ge=0, le=1)  # random flat boxes pasted into the current image
+    # share of the view draws given to a named view set (of extra_data / extra_views), e.g. {dagger: 0.3}: the
+    # rest go uniformly to the other views. Empty: every view equally likely, whatever set it came from
+    view_weights: dict[str, float] = {}
     checkpoint_minutes: float = Field(3.0, gt=0)
     eval_minutes: float = Field(6.0, gt=0)
     eval_views: int = Field(1000, ge=1)
@@ -137,6 +140,19 @@ class StandInConfig(_Strict):
     # to the training views as they are (they depend on the model that drove the loop, so nothing renders them here)
     extra_views: list[str] = []
     train: StandInTrainConfig = StandInTrainConfig()
+
+    @model_validator(mode="after")
+    def _weights_name_view_sets(self) -> StandInConfig:
+        sets = set(self.extra_data) | set(self.extra_views)
+        for name, w in self.train.view_weights.items():
+            if name not in sets:
+                raise ValueError(f"train.view_weights: {name!r} is not a view set of extra_data or extra_views "
+                                 f"({', '.join(sorted(sets)) or 'none'})")
+            if not 0 < w < 1:
+                raise ValueError(f"train.view_weights.{name}: {w:g} is not a share in (0, 1)")
+        if sum(self.train.view_weights.values()) >= 1:
+            raise ValueError("train.view_weights: the shares sum to 1 or more; leave the other views a share")
+        return self
 
 
 def load_stand_in_config(path: str | Path | None, overrides: list[str] | None = None) -> StandInConfig:

@@ -58,14 +58,18 @@ class TaskViews:
         self.points = (pts / self.scale).astype(np.float32)
         self.rotations = None  # a RotationViews of the task's rig, when pure-rotation samples are drawn
         self.name = task_dir.name
+        self.sets: dict[str, tuple[int, int]] = {}  # view sets added by name: their [start, end) in the views
+        self.set_weights: dict[str, float] = {}  # share of the draws that go to a named set (weigh_sets)
 
     def _label(self) -> None:
         T_c_c0 = np.linalg.inv(self.T_w_c) @ self.T_w_c0
         self.R = T_c_c0[:, :3, :3].astype(np.float32)
         self.t = (T_c_c0[:, :3, 3] / self.scale).astype(np.float32)
 
-    def add_views(self, task_dir: Path) -> int:
-        """Append every shard of another view set of this task (same reference); returns the views added."""
+    def add_views(self, task_dir: Path, name: str | None = None) -> int:
+        """Append every shard of another view set of this task (same reference); returns the views added.
+        ``name`` keeps the set's range, so weigh_sets can give it its own share of the draws."""
+        start = len(self.images)
         with np.load(task_dir / "reference.npz") as z:
             if not np.allclose(z["T_w_c0"], self.T_w_c0) or not np.array_equal(z["image"], self.reference):
                 raise ValueError(f"{task_dir}: its reference is not this task's reference")
@@ -78,7 +82,37 @@ class TaskViews:
                 self.T_w_c = np.concatenate([self.T_w_c, z["T_w_c"]])
                 added += len(z["images"])
         self._label()
+        if name is not None:
+            self.sets[name] = (start, start + added)
         return added
+
+    def weigh_sets(self, weights: dict[str, float]) -> None:
+        """Draw views of the named sets with these probabilities (the rest uniformly over the other views),
+        instead of all views uniformly: a small set such as the on-loop views gets more than its head count."""
+        unknown = sorted(set(weights) - set(self.sets))
+        if unknown:
+            raise ValueError(f"{self.name}: no view set {unknown[0]!r} to weigh; sets: {', '.join(self.sets) or '-'}")
+        if sum(weights.values()) >= 1.0:
+            raise ValueError(f"{self.name}: view set weights sum to {sum(weights.values()):g}; they must leave the "
+                             "other views a share (< 1)")
+        self.set_weights = dict(weights)
+        self._rest = np.ones(len(self), bool)
+        for name in weights:
+            a, b = self.sets[name]
+            self._rest[a:b] = False
+        self._rest = np.flatnonzero(self._rest)
+
+    def sample_index(self, rng: np.random.Generator) -> int:
+        """One view, uniformly over all views unless weigh_sets was called."""
+        if not self.set_weights:
+            return int(rng.integers(0, len(self)))
+        u = rng.random()
+        for name, w in self.set_weights.items():
+            if u < w:
+                a, b = self.sets[name]
+                return int(rng.integers(a, b))
+            u -= w
+        return int(self._rest[rng.integers(0, len(self._rest))])
 
     def __len__(self) -> int:
         return len(self.images)
@@ -119,7 +153,7 @@ def make_batch(tasks: list[TaskViews], rng: np.random.Generator, batch: int, p_i
             cur = resize_like_estimator(task.rotations.image(R_c0_c), task.reference.shape[:2])
             Rk, tk = R_c0_c.T.astype(np.float32), np.zeros(3, np.float32)
         else:
-            i = int(rng.integers(0, len(task)))
+            i = task.sample_index(rng)
             cur, Rk, tk = task.images[i], task.R[i], task.t[i]
         imgs.append(np.stack([task.reference, cur]))
         R.append(Rk)
@@ -253,13 +287,16 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     tasks = [TaskViews(data_dir / "train" / name, cfg.data.shards_per_task, tc.points) for name in cfg.data.tasks]
     for extra in cfg.extra_data:
         for task, name in zip(tasks, cfg.data.tasks):
-            print(f"{name}: {task.add_views(data_dir / extra / name)} views from {extra}/")
+            print(f"{name}: {task.add_views(data_dir / extra / name, extra)} views from {extra}/")
     for extra in cfg.extra_views:
         for task, name in zip(tasks, cfg.data.tasks):
             if not (data_dir / extra / name / "reference.npz").exists():
                 raise FileNotFoundError(f"{data_dir / extra / name}: no on-loop views; make them with "
                                         f"`vgmvs pretrain scene-dagger ... --name {extra}`")
-            print(f"{name}: {task.add_views(data_dir / extra / name)} on-loop views from {extra}/")
+            print(f"{name}: {task.add_views(data_dir / extra / name, extra)} on-loop views from {extra}/")
+    if tc.view_weights:
+        for task in tasks:
+            task.weigh_sets(tc.view_weights)
     rigs = []
     if tc.p_rotation > 0:
         from vgmvs_pretrain.rotation_views import RotationViews

@@ -239,3 +239,48 @@ def test_on_loop_views_flow_toward_the_estimate_and_keep_the_visited_states():
     run = flow_servo(rig, stuck, start, scale, np.random.default_rng(0), jitter_views=3)
     assert run["ended"] == "stopped" and run["ticks"] == 1 and run["e_t_mm"] > 40  # the state it fooled the loop in
     assert len(run["poses"]) == 4
+
+
+def _synthetic_views(task_dir, n_views, reference, seed):
+    """A task folder with a reference and one shard of ``n_views`` random poses (no rendering)."""
+    from vgmvs_pretrain.scene_data import shard_file
+
+    task_dir.mkdir(parents=True)
+    K = np.array([[50.0, 0, 32], [0, 50.0, 24], [0, 0, 1]])
+    np.savez(task_dir / "reference.npz", image=reference, T_w_c0=np.eye(4), scale=0.1, K=K,
+             depth=np.full((48, 64), 0.2), tool_mask=np.zeros((48, 64), bool), look_at=np.zeros(3))
+    rng = np.random.default_rng(seed)
+    poses = np.tile(np.eye(4), (n_views, 1, 1))
+    poses[:, :3, 3] = rng.normal(0, 0.01, (n_views, 3))
+    np.savez(shard_file(task_dir, 0), images=rng.integers(0, 255, (n_views, 48, 64, 3), dtype=np.uint8), T_w_c=poses)
+
+
+def test_view_weights_give_a_named_set_its_share_of_the_draws(tmp_path):
+    from vgmvs_pretrain.scene_train import TaskViews
+
+    reference = np.zeros((48, 64, 3), np.uint8)
+    _synthetic_views(tmp_path / "train" / "t", 40, reference, 0)
+    _synthetic_views(tmp_path / "loop" / "t", 5, reference, 1)
+    views = TaskViews(tmp_path / "train" / "t", 1, 8)
+    rng, same = np.random.default_rng(3), np.random.default_rng(3)
+    # unweighted: every view equally likely, the same draws as before view sets had names
+    assert [views.sample_index(rng) for _ in range(20)] == [int(same.integers(0, 40)) for _ in range(20)]
+    assert views.add_views(tmp_path / "loop" / "t", "loop") == 5 and views.sets == {"loop": (40, 45)}
+    views.weigh_sets({"loop": 0.4})
+    draws = np.array([views.sample_index(rng) for _ in range(4000)])
+    share = np.mean(draws >= 40)
+    assert 0.36 < share < 0.44  # 0.4 asked; uniform would give 5/45 = 0.11
+    assert set(draws[draws < 40]) == set(range(40))
+    with pytest.raises(ValueError, match="no view set 'orbit'"):
+        views.weigh_sets({"orbit": 0.2})
+    with pytest.raises(ValueError, match="sum to"):
+        views.weigh_sets({"loop": 1.0})
+
+
+def test_view_weights_must_name_a_view_set_of_the_config():
+    with pytest.raises(ValueError, match="view_weights: 'dagger' is not a view set"):
+        StandInConfig.model_validate({"extra_views": ["on_loop"], "train": {"view_weights": {"dagger": 0.3}}})
+    with pytest.raises(ValueError, match="not a share"):
+        StandInConfig.model_validate({"extra_views": ["on_loop"], "train": {"view_weights": {"on_loop": 1.5}}})
+    cfg = StandInConfig.model_validate({"extra_views": ["on_loop"], "train": {"view_weights": {"on_loop": 0.3}}})
+    assert cfg.train.view_weights == {"on_loop": 0.3}
