@@ -23,10 +23,12 @@
     models/vggt_omega_small_scenes/MODEL_CARD.md)
 - path: models/vggt_omega_small_scenes_cables/model.safetensors
   made_by: >-
-    vgmvs pretrain scene-train configs/pretrain/vggt_omega_small_scenes.yaml --out runs/standin_i
-    --set train.init=models/vggt_omega_small_scenes/model.safetensors (and the other overrides of stage I:
-    models/vggt_omega_small_scenes_cables/MODEL_CARD.md) && cp runs/standin_i/model.safetensors
-    models/vggt_omega_small_scenes_cables/
+    three stages (models/vggt_omega_small_scenes_cables/MODEL_CARD.md has each command): I, vgmvs pretrain
+    scene-train configs/pretrain/vggt_omega_small_scenes.yaml --out runs/standin_i
+    --set train.init=models/vggt_omega_small_scenes/model.safetensors (and stage I's other overrides); J, vgmvs
+    pretrain scene-train configs/pretrain/vggt_omega_small_scenes_cables.yaml --out runs/standin_j
+    --set train.init=runs/standin_i/model.safetensors; K, vgmvs pretrain scene-dagger (from J) and scene-train
+    with those views from J; then cp runs/standin_k/model.safetensors models/vggt_omega_small_scenes_cables/
 - path: artifacts/{scene}/standin/sim3.json
   made_by: >-
     vgmvs collect configs/collect/{scene}.yaml --out data/{scene} --set capture.thin=18 --set capture.control_hz=60
