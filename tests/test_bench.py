@@ -325,6 +325,19 @@ def test_resume_after_a_config_edit_reruns_only_the_trials_it_changed(tmp_path, 
     assert run_bench(parse_bench_config(changed), tmp_path, resume=True).ran == 0
 
 
+def test_a_table_of_an_unfinished_bench_says_it_is_incomplete(tmp_path):
+    doc = _bench_dict(trials=1)
+    doc["tasks"]["kin"]["methods"] = ["exact", "noisy"]
+    doc["tasks"]["kin"]["settings"] = ["small"]
+    run_bench(parse_bench_config(doc), tmp_path)
+    assert "Incomplete" not in (tmp_path / "table.md").read_text()
+    report = run_bench(parse_bench_config(doc), tmp_path, resume=True, trials=2, report_only=True)
+    assert report.ran == 0 and not report.results["complete"]
+    assert all(c["planned"] == 2 and c["trials"] == 1 for c in report.results["cells"])
+    table = (tmp_path / "table.md").read_text()
+    assert "**Incomplete: 2 of 4 trials.**" in table and "Kinematic / Small / Oracle (1 of 2)" in table
+
+
 def test_input_digests_name_the_files_a_run_reads(tmp_path):
     from vgmvs.bench.config import input_digests
 

@@ -22,16 +22,19 @@ from vgmvs.bench.metrics import BEST_RULES, best_flags, cell_metrics
 def aggregate(bench: BenchConfig, plan: list[TrialSpec], records: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
     """One entry per (task, setting, method) in table order, with its metrics."""
     cells: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
+    planned: dict[tuple[str, str, str], int] = {}
     for spec in table_order(plan, bench):
-        cells.setdefault((spec.task, spec.setting, spec.method), [])
+        key = (spec.task, spec.setting, spec.method)
+        cells.setdefault(key, [])
+        planned[key] = planned.get(key, 0) + 1
         if spec.id in records:
-            cells[(spec.task, spec.setting, spec.method)].append(records[spec.id])
+            cells[key].append(records[spec.id])
     out = []
     for (task, setting, method), trials in cells.items():
         s = bench.settings[setting]
         out.append({"task": task, "setting": setting, "method": method, "task_label": bench.tasks[task].label,
                     "eval_type": s.eval_type, "setting_label": s.label, "method_label": bench.methods[method].label,
-                    **cell_metrics(trials)})
+                    "planned": planned[(task, setting, method)], **cell_metrics(trials)})
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for c in out:
         groups.setdefault((c["task"], c["setting"]), []).append(c)
@@ -96,6 +99,15 @@ def table_markdown(bench: BenchConfig, cells: list[dict[str, Any]], guard: bool 
     out.append(f"Trials per cell: {', '.join(map(str, counts))}. Conv. and Success are over all trials; e_t, e_R and "
                "Iter. are means over converged trials (paper Sec. IV-D). `--` : not measured (no converged trial, or "
                "no task check in the scene). Best per setting in bold.")
+    short = [c for c in cells if c["trials"] < c["planned"]]
+    if short:  # a bench still running or resumed in parts: say so where the numbers are read
+        done = sum(c["trials"] for c in cells)
+        listed = ", ".join(f"{c['task_label']} / {c['setting_label']} / {c['method_label']} ({c['trials']} of "
+                           f"{c['planned']})" for c in short[:8])
+        more = f" and {len(short) - 8} more" if len(short) > 8 else ""
+        out.append("")
+        out.append(f"**Incomplete: {done} of {sum(c['planned'] for c in cells)} trials.** Cells short of their "
+                   f"planned trials: {listed}{more}.")
     shown = {c["task"] for c in cells}
     notes = [f"- {t.label}: {t.notes}" for name, t in bench.tasks.items() if t.notes and name in shown]
     missing = [c for c in cells if c["trials"] == 0]
