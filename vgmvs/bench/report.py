@@ -72,6 +72,10 @@ COLUMNS = [("conv_rate", "Conv. (%) ↑"), ("e_t_mm", "e_t (mm) ↓"), ("e_R_deg
            ("success_rate", "Success (%) ↑")]
 
 
+def _planned(cell: dict[str, Any]) -> int:
+    return cell.get("planned", cell["trials"])  # cells of results written before the count existed have none
+
+
 def table_markdown(bench: BenchConfig, cells: list[dict[str, Any]], guard: bool = False) -> str:
     """Table I's layout: task, evaluation type and setting are written once per group; best per setting bold.
 
@@ -99,14 +103,14 @@ def table_markdown(bench: BenchConfig, cells: list[dict[str, Any]], guard: bool 
     out.append(f"Trials per cell: {', '.join(map(str, counts))}. Conv. and Success are over all trials; e_t, e_R and "
                "Iter. are means over converged trials (paper Sec. IV-D). `--` : not measured (no converged trial, or "
                "no task check in the scene). Best per setting in bold.")
-    short = [c for c in cells if c["trials"] < c["planned"]]
+    short = [c for c in cells if c["trials"] < _planned(c)]
     if short:  # a bench still running or resumed in parts: say so where the numbers are read
         done = sum(c["trials"] for c in cells)
         listed = ", ".join(f"{c['task_label']} / {c['setting_label']} / {c['method_label']} ({c['trials']} of "
-                           f"{c['planned']})" for c in short[:8])
+                           f"{_planned(c)})" for c in short[:8])
         more = f" and {len(short) - 8} more" if len(short) > 8 else ""
         out.append("")
-        out.append(f"**Incomplete: {done} of {sum(c['planned'] for c in cells)} trials.** Cells short of their "
+        out.append(f"**Incomplete: {done} of {sum(map(_planned, cells))} trials.** Cells short of their "
                    f"planned trials: {listed}{more}.")
     shown = {c["task"] for c in cells}
     notes = [f"- {t.label}: {t.notes}" for name, t in bench.tasks.items() if t.notes and name in shown]
