@@ -346,8 +346,8 @@ def test_input_digests_name_the_files_a_run_reads(tmp_path):
     run = {"estimator": {"type": "x", "checkpoint": str(weights), "note": "not/a/file.json"}, "loop": {"rate_hz": 30}}
     first = input_digests(run)
     assert list(first) == [str(weights)] and len(first[str(weights)]) == 16
-    assert input_digests(run, {}) == first
-    weights.write_bytes(b"other weights")  # overwritten in place: same path, another digest
+    assert input_digests(run) == first
+    weights.write_bytes(b"other, longer weights")  # overwritten in place: same path, another digest
     assert input_digests(run)[str(weights)] != first[str(weights)]
 
 

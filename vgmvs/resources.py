@@ -128,7 +128,7 @@ def copy_config(name: str, dest: str | Path, *, force: bool = False) -> Path:
     return targets[0][1] if len(targets) == 1 else dest
 
 
-def _looks_like_path(value: str) -> bool:
+def looks_like_path(value: str) -> bool:
     if not value or "\n" in value or "://" in value or "{" in value:
         return False
     return "/" in value or value.lower().endswith(_FILE_SUFFIXES)
@@ -159,7 +159,7 @@ def resolve_config_paths(data: Any, config_dir: Path | None, sections: tuple[str
             return {k: walk(v) for k, v in node.items()}
         if isinstance(node, list):
             return [walk(v) for v in node]
-        if isinstance(node, str) and _looks_like_path(node):
+        if isinstance(node, str) and looks_like_path(node):
             return resolve_input_path(node, config_dir)
         return node
 

@@ -60,6 +60,7 @@ class TaskViews:
         self.name = task_dir.name
         self.sets: dict[str, tuple[int, int]] = {}  # view sets added by name: their [start, end) in the views
         self.set_weights: dict[str, float] = {}  # share of the draws that go to a named set (weigh_sets)
+        self._rest = np.arange(0)  # with set_weights: the indices of the views in no weighted set
 
     def _label(self) -> None:
         T_c_c0 = np.linalg.inv(self.T_w_c) @ self.T_w_c0

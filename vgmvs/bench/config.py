@@ -324,15 +324,17 @@ def trial_fingerprint(spec: TrialSpec) -> str:
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def input_digests(run: dict[str, Any], cache: dict | None = None) -> dict[str, str]:
+_DIGESTS: dict[tuple[str, int, int], str] = {}  # (resolved path, size, mtime) -> digest: each file hashed once
+
+
+def input_digests(run: dict[str, Any]) -> dict[str, str]:
     """The files a trial's run reads (model checkpoints, adaptation artifacts, ...): for each path string in
     ``run`` that names an existing file, the first 16 hex digits of its SHA-256. A trial fingerprint holds the
-    path only; these tell a finished trial from one whose checkpoint was overwritten in place since.
-    ``cache`` (keyed by path, size and mtime) spares hashing the same file for every trial."""
-    from vgmvs.resources import _looks_like_path, resolve_input_path
+    path only; these tell a finished trial from one whose checkpoint was overwritten in place since. A file is
+    hashed again only when its size or modification time changed."""
+    from vgmvs.resources import looks_like_path, resolve_input_path
 
     out: dict[str, str] = {}
-    cache = {} if cache is None else cache
 
     def walk(node: Any) -> None:
         if isinstance(node, dict):
@@ -341,18 +343,18 @@ def input_digests(run: dict[str, Any], cache: dict | None = None) -> dict[str, s
         elif isinstance(node, list):
             for v in node:
                 walk(v)
-        elif isinstance(node, str) and _looks_like_path(node):
+        elif isinstance(node, str) and looks_like_path(node):
             path = Path(resolve_input_path(node, None))
             if path.is_file():
                 st = path.stat()
                 key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
-                if key not in cache:
+                if key not in _DIGESTS:
                     digest = hashlib.sha256()
                     with open(path, "rb") as f:
                         for block in iter(lambda: f.read(1 << 20), b""):
                             digest.update(block)
-                    cache[key] = digest.hexdigest()[:16]
-                out[node] = cache[key]
+                    _DIGESTS[key] = digest.hexdigest()[:16]
+                out[node] = _DIGESTS[key]
 
     walk(run)
     return out

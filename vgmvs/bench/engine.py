@@ -82,8 +82,7 @@ def prepare_dir(out_dir: Path, bench: BenchConfig, plan: list[TrialSpec], resume
     finished = read_log(log_path)
     # a trial whose input files (checkpoints, artifacts) changed since it ran runs again; lines written before
     # the digests were recorded have none and count as before
-    cache: dict = {}
-    digests = {t.id: input_digests(t.run, cache) for t in plan}
+    digests = {t.id: input_digests(t.run) for t in plan}
     stale = {k for k, v in finished.items() if k in digests and v.get("inputs") not in (None, digests[k])}
     if stale:
         changed_files = sorted({p for k in stale for p, d in finished[k]["inputs"].items() if digests[k].get(p) != d})
@@ -134,8 +133,7 @@ def run_plan(todo: list[TrialSpec], out_dir: Path, *, workers: int = 1, reuse: s
     records: list[dict[str, Any]] = []
     out_dir.mkdir(parents=True, exist_ok=True)
     fingerprints = {t.id: trial_fingerprint(t) for t in todo}
-    cache: dict = {}
-    inputs = {t.id: input_digests(t.run, cache) for t in todo}
+    inputs = {t.id: input_digests(t.run) for t in todo}
     with open(out_dir / LOG_NAME, "a") as log:
         def finish(rec: dict[str, Any]) -> None:
             rec.setdefault("trial_fingerprint", fingerprints.get(rec["id"]))
