@@ -142,6 +142,18 @@ class StandInConfig(_Strict):
     train: StandInTrainConfig = StandInTrainConfig()
 
     @model_validator(mode="after")
+    def _extra_sets_share_the_input_size(self) -> StandInConfig:
+        # every view set is stacked into the same batches: an extra set takes the main set's size unless it
+        # names one, and a different one is an error here rather than a shape error an hour into training
+        for name, extra in self.extra_data.items():
+            if "model_hw" not in extra.model_fields_set:
+                extra.model_hw = self.data.model_hw
+            elif tuple(extra.model_hw) != tuple(self.data.model_hw):
+                raise ValueError(f"extra_data.{name}.model_hw {list(extra.model_hw)} differs from data.model_hw "
+                                 f"{list(self.data.model_hw)}; all view sets are trained at one input size")
+        return self
+
+    @model_validator(mode="after")
     def _weights_name_view_sets(self) -> StandInConfig:
         sets = set(self.extra_data) | set(self.extra_views)
         for name, w in self.train.view_weights.items():

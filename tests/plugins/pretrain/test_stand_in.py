@@ -284,3 +284,11 @@ def test_view_weights_must_name_a_view_set_of_the_config():
         StandInConfig.model_validate({"extra_views": ["on_loop"], "train": {"view_weights": {"on_loop": 1.5}}})
     cfg = StandInConfig.model_validate({"extra_views": ["on_loop"], "train": {"view_weights": {"on_loop": 0.3}}})
     assert cfg.train.view_weights == {"on_loop": 0.3}
+
+
+def test_extra_view_sets_take_the_main_input_size_and_refuse_another():
+    cfg = StandInConfig.model_validate({"data": {"model_hw": [240, 320]}, "extra_data": {"orbit": {"seed": 1}}})
+    assert tuple(cfg.extra_data["orbit"].model_hw) == (240, 320)
+    with pytest.raises(ValueError, match=r"extra_data.orbit.model_hw \[128, 160\] differs from data.model_hw"):
+        StandInConfig.model_validate({"data": {"model_hw": [240, 320]},
+                                      "extra_data": {"orbit": {"model_hw": [128, 160]}}})
