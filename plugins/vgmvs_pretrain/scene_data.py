@@ -56,9 +56,10 @@ def write_reference(rig, task_dir: Path, model_hw: tuple[int, int]) -> None:
     depth_in = cv2.resize(depth, size, interpolation=cv2.INTER_AREA)
     tool_in = cv2.resize(rig.tool.mask.astype(np.float32), size, interpolation=cv2.INTER_AREA) > 0.01
     K_in = input_intrinsics(rig.K, rgb.shape[:2], model_hw)
+    far = rig.camera.config.far  # pixels at the far plane saw nothing (sky): no scene point there
     _atomic_savez(path, image=resize_like_estimator(rgb, model_hw), depth=depth_in, tool_mask=tool_in,
-                  T_w_c0=rig.T_w_c0, K=K_in, scale=mean_point_distance(depth, rig.K, rig.camera.config.far),
-                  look_at=rig.look_at)
+                  T_w_c0=rig.T_w_c0, K=K_in, scale=mean_point_distance(depth, rig.K, far), look_at=rig.look_at,
+                  far=far)
 
 
 def generate_task_shards(task_index: int, run_config: str, cfg, task_dir: Path, shards: list[int],

@@ -29,6 +29,9 @@ T_BINS_MM = (0.2, 1, 3, 10, 30, 100, 320)
 R_BINS_DEG = (0.02, 0.1, 0.5, 2, 6, 15, 33)
 
 
+_DEFAULT_FAR_M = 2.0  # vgmvs_pybullet's CameraConfig.far, for references written before they stored theirs
+
+
 class TaskViews:
     """One task's reference and offset views in memory (uint8) with their labels."""
 
@@ -42,6 +45,7 @@ class TaskViews:
             self.T_w_c0 = z["T_w_c0"]
             self.scale = float(z["scale"])
             K, depth, tool = z["K"], z["depth"], z["tool_mask"]
+            far = float(z["far"]) if "far" in z else _DEFAULT_FAR_M  # older references: the default plane
         images, poses = [], []
         for k in range(shards):
             with np.load(shard_file(task_dir, k)) as z:
@@ -50,8 +54,9 @@ class TaskViews:
         self.images = np.concatenate(images)
         self.T_w_c = np.concatenate(poses)
         self._label()
-        # the reference's scene points (not the tool's), scale-normalised, in the reference camera
-        v, u = np.nonzero(~tool)
+        # the reference's scene points (not the tool's, nor the empty sky at the far plane, whose 2 m "points"
+        # charged every rotation error ~9x in cable insertion), scale-normalised, in the reference camera
+        v, u = np.nonzero(~tool & (depth < far * 0.999))
         pick = np.random.default_rng(seed).choice(len(v), size=min(n_points, len(v)), replace=False)
         z = depth[v[pick], u[pick]]
         pts = np.stack([(u[pick] - K[0, 2]) / K[0, 0] * z, (v[pick] - K[1, 2]) / K[1, 1] * z, z], axis=1)

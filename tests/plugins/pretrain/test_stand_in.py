@@ -292,3 +292,26 @@ def test_extra_view_sets_take_the_main_input_size_and_refuse_another():
     with pytest.raises(ValueError, match=r"extra_data.orbit.model_hw \[128, 160\] differs from data.model_hw"):
         StandInConfig.model_validate({"data": {"model_hw": [240, 320]},
                                       "extra_data": {"orbit": {"model_hw": [128, 160]}}})
+
+
+def test_reference_points_leave_out_the_tool_and_the_empty_far_plane(tmp_path):
+    from vgmvs_pretrain.scene_train import _DEFAULT_FAR_M, TaskViews
+    from vgmvs_pybullet.config import CameraConfig
+
+    assert _DEFAULT_FAR_M == CameraConfig().far  # the fallback for references that do not store their plane
+    task_dir = tmp_path / "t"
+    _synthetic_views(task_dir, 4, np.zeros((48, 64, 3), np.uint8), 0)
+    with np.load(task_dir / "reference.npz") as z:
+        ref = dict(z)
+    depth = np.full((48, 64), 0.2)
+    depth[:10] = 2.0  # sky: the far plane
+    tool = np.zeros((48, 64), bool)
+    tool[40:] = True
+    ref.update(depth=depth, tool_mask=tool, far=np.float64(2.0))
+    np.savez(task_dir / "reference.npz", **ref)
+    views = TaskViews(task_dir, 1, 10_000)
+    assert len(views.points) == 30 * 64  # rows 10-39: every pixel that saw the scene, and only those
+    np.testing.assert_allclose(views.points[:, 2], 0.2 / views.scale, rtol=1e-6)
+    del ref["far"]  # written before references stored their far plane: the camera's default one
+    np.savez(task_dir / "reference.npz", **ref)
+    assert len(TaskViews(task_dir, 1, 10_000).points) == 30 * 64
