@@ -95,6 +95,7 @@ class SceneDataConfig(_Strict):
     p_orbit: float = Field(0.0, ge=0, le=1)  # share of orbit views (tilt about a pivot on the optical axis)
     t_orbit_m: tuple[float, float] = (0.0003, 0.03)  # how far an orbit moves the camera, log-uniform
     r_orbit_deg: tuple[float, float] = (0.02, 1.0)  # extra rotation after the orbit, log-uniform
+    store_depth: bool = False  # also store each view's depth (float16, metres) for train.depth_weight
 
 
 class StandInTrainConfig(_Strict):
@@ -120,6 +121,9 @@ class StandInTrainConfig(_Strict):
     qnorm_weight: float = Field(0.1, ge=0)
     points: int = Field(256, ge=1)  # reference scene points in the point term
     p_occluder: float = Field(0.2, ge=0, le=1)  # random flat boxes pasted into the current image
+    # weight of the dense auxiliary loss (scene_loss.depth_loss): the VGGT-Ω depth head trained on the views'
+    # rendered depth (data.store_depth), dropped at servo time. 0: off, the pose-only forward
+    depth_weight: float = Field(0.0, ge=0)
     # share of the view draws given to a named view set (of extra_data / extra_views), e.g. {dagger: 0.3}: the
     # rest go uniformly to the other views. Empty: every view equally likely, whatever set it came from
     view_weights: dict[str, float] = {}

@@ -45,6 +45,15 @@ def input_intrinsics(K: np.ndarray, src_hw: tuple[int, int], dst_hw: tuple[int, 
     return K2
 
 
+def depth_label(depth: np.ndarray, model_hw: tuple[int, int], far: float) -> np.ndarray:
+    """A render's depth at the model input (float16 metres; 0 where the ray hit nothing). Nearest-neighbour:
+    an averaged silhouette pixel would be a depth no surface has."""
+    import cv2
+
+    small = cv2.resize(depth, (model_hw[1], model_hw[0]), interpolation=cv2.INTER_NEAREST)
+    return np.where(small < far * 0.999, small, 0.0).astype(np.float16)
+
+
 def write_reference(rig, task_dir: Path, model_hw: tuple[int, int]) -> None:
     path = task_dir / "reference.npz"
     if path.exists():
@@ -59,7 +68,7 @@ def write_reference(rig, task_dir: Path, model_hw: tuple[int, int]) -> None:
     far = rig.camera.config.far  # pixels at the far plane saw nothing (sky): no scene point there
     _atomic_savez(path, image=resize_like_estimator(rgb, model_hw), depth=depth_in, tool_mask=tool_in,
                   T_w_c0=rig.T_w_c0, K=K_in, scale=mean_point_distance(depth, rig.K, far), look_at=rig.look_at,
-                  far=far)
+                  far=far, depth_label=depth_label(depth, model_hw, far))
 
 
 def generate_task_shards(task_index: int, run_config: str, cfg, task_dir: Path, shards: list[int],
@@ -84,16 +93,19 @@ def generate_task_shards(task_index: int, run_config: str, cfg, task_dir: Path, 
                    disable=not progress, smoothing=0.05)
         for k in todo:
             rng = np.random.default_rng([cfg.seed, task_index, k])
-            poses, images = [], []
+            poses, images, depths = [], [], []
             while len(poses) < cfg.views_per_shard:
                 T_w_c = sample_offset_view(rig.T_w_c0, rig.look_at, rng, cfg, scale)
                 if T_w_c[2, 3] < cfg.min_camera_height_m:
                     continue  # below the table top: no robot goes there
-                rgb, _ = rig.render(T_w_c)
+                rgb, depth = rig.render(T_w_c)
                 poses.append(T_w_c)
                 images.append(resize_like_estimator(rgb, tuple(cfg.model_hw)))
+                if cfg.store_depth:
+                    depths.append(depth_label(depth, tuple(cfg.model_hw), rig.camera.config.far))
                 bar.update(1)
-            _atomic_savez(shard_file(task_dir, k), images=np.stack(images), T_w_c=np.stack(poses))
+            extra = {"depths": np.stack(depths)} if cfg.store_depth else {}
+            _atomic_savez(shard_file(task_dir, k), images=np.stack(images), T_w_c=np.stack(poses), **extra)
         bar.close()
     finally:
         rig.close()

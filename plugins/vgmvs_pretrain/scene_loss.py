@@ -57,3 +57,13 @@ def stand_in_loss(enc: Tensor, swapped: Tensor, R_true: Tensor, t_true: Tensor, 
     }
     total = terms["point"] + rot_weight * terms["rot"] + qnorm_weight * terms["qnorm"]
     return total, terms
+
+
+def depth_loss(pred: Tensor, label: Tensor) -> Tensor:
+    """The dense auxiliary loss: mean |log d̂ − log d| over the pixels with a label (``label`` > 0), both
+    [B, S, h, w] and scale-normalised like the translation, so the depth head learns each frame's geometry
+    in the units the camera head predicts in. Log depth: a near and a far surface count alike."""
+    known = label > 0
+    if not known.any():
+        return pred.sum() * 0.0
+    return (pred[known].clamp_min(1e-6).log() - label[known].log()).abs().mean()

@@ -18,6 +18,7 @@ import json
 import math
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -46,13 +47,20 @@ class TaskViews:
             self.scale = float(z["scale"])
             K, depth, tool = z["K"], z["depth"], z["tool_mask"]
             far = float(z["far"]) if "far" in z else _DEFAULT_FAR_M  # older references: the default plane
-        images, poses = [], []
+            # the depth head's label of the reference (older references: the area-resized depth, sky cut)
+            label = z["depth_label"] if "depth_label" in z else np.where(z["depth"] < far * 0.999, z["depth"], 0)
+        images, poses, depths = [], [], []
         for k in range(shards):
             with np.load(shard_file(task_dir, k)) as z:
                 images.append(z["images"])
                 poses.append(z["T_w_c"])
+                depths.append(z["depths"] if "depths" in z else None)
         self.images = np.concatenate(images)
         self.T_w_c = np.concatenate(poses)
+        # depth labels (scene-data store_depth), metres, 0 where unknown; None while no view set has any
+        self.depths = None
+        self.reference_depth = label.astype(np.float32)
+        self._add_depths(depths, [len(i) for i in images])
         self._label()
         # the reference's scene points (not the tool's, nor the empty sky at the far plane, whose 2 m "points"
         # charged every rotation error ~9x in cable insertion), scale-normalised, in the reference camera
@@ -79,18 +87,31 @@ class TaskViews:
         with np.load(task_dir / "reference.npz") as z:
             if not np.allclose(z["T_w_c0"], self.T_w_c0) or not np.array_equal(z["image"], self.reference):
                 raise ValueError(f"{task_dir}: its reference is not this task's reference")
-        added = 0
+        added, depths, counts = 0, [], []
         for path in sorted(task_dir.glob("shard_*.npz")):
             if path.name.endswith(".tmp.npz"):
                 continue
             with np.load(path) as z:
                 self.images = np.concatenate([self.images, z["images"]])
                 self.T_w_c = np.concatenate([self.T_w_c, z["T_w_c"]])
+                depths.append(z["depths"] if "depths" in z else None)
+                counts.append(len(z["images"]))
                 added += len(z["images"])
+        self._add_depths(depths, counts, before=start)
         self._label()
         if name is not None:
             self.sets[name] = (start, start + added)
         return added
+
+    def _add_depths(self, depths: list, counts: list[int], before: int = 0) -> None:
+        """Append the depth labels of shards just added (None: a shard without them, all unknown)."""
+        if self.depths is None and all(d is None for d in depths):
+            return
+        h, w = self.reference.shape[:2]
+        parts = [np.zeros((n, h, w), np.float16) if d is None else d.astype(np.float16)
+                 for d, n in zip(depths, counts)]
+        old = self.depths if self.depths is not None else np.zeros((before, h, w), np.float16)
+        self.depths = np.concatenate([old, *parts])
 
     def weigh_sets(self, weights: dict[str, float]) -> None:
         """Draw views of the named sets with these probabilities (the rest uniformly over the other views),
@@ -124,11 +145,13 @@ class TaskViews:
         return len(self.images)
 
 
-def paste_occluders(x, rng: np.random.Generator, p: float) -> None:
-    """In place: with probability p per sample, a flat-coloured box over 5-30 % of frame 1 (x: B, S, 3, h, w)."""
+def paste_occluders(x, rng: np.random.Generator, p: float) -> np.ndarray:
+    """In place: with probability p per sample, a flat-coloured box over 5-30 % of frame 1 (x: B, S, 3, h, w).
+    Returns where boxes were pasted [B, h, w] (their pixels have no depth label)."""
     import torch
 
     B, _, _, h, w = x.shape
+    pasted = np.zeros((B, h, w), bool)
     for b in np.nonzero(rng.random(B) < p)[0]:
         area = rng.uniform(0.05, 0.3) * h * w
         aspect = math.exp(rng.uniform(-1.0, 1.0))
@@ -136,24 +159,39 @@ def paste_occluders(x, rng: np.random.Generator, p: float) -> None:
         y0, x0 = int(rng.integers(0, h - bh + 1)), int(rng.integers(0, w - bw + 1))
         colour = torch.from_numpy(rng.uniform(0, 1, 3).astype(np.float32))[:, None, None]
         x[b, 1, :, y0:y0 + bh, x0:x0 + bw] = colour
+        pasted[b, y0:y0 + bh, x0:x0 + bw] = True
+    return pasted
+
+
+class Batch(NamedTuple):
+    images: np.ndarray  # B, 2, h, w, 3 uint8 — reference first unless swapped
+    swapped: np.ndarray  # B bool: current image first
+    R: np.ndarray  # B, 3, 3 the label T_c_c0
+    t: np.ndarray  # B, 3, scale-normalised
+    points: np.ndarray  # B, P, 3 the reference's scene points, scale-normalised
+    depth: np.ndarray | None  # B, 2, h, w float32 depth of each frame, scale-normalised, 0 unknown (with_depth)
 
 
 def make_batch(tasks: list[TaskViews], rng: np.random.Generator, batch: int, p_identity: float, p_swap: float,
-               p_rotation: float = 0.0, r_rotation_deg: tuple[float, float] = (0.02, 20.0)):
-    """(images B,2,h,w,3 uint8, swapped B bool, R B,3,3, t B,3, points B,P,3) — reference first unless swapped.
+               p_rotation: float = 0.0, r_rotation_deg: tuple[float, float] = (0.02, 20.0),
+               with_depth: bool = False) -> Batch:
+    """A training batch of (reference, current) pairs drawn over the tasks.
 
     With ``p_rotation`` (tasks with ``rotations`` set) a sample is a synthetic pure rotation of the reference
-    camera (``rotation_views.py``), label T_c_c0 = (R_c0_c^T, 0)."""
+    camera (``rotation_views.py``), label T_c_c0 = (R_c0_c^T, 0); its current frame has no depth label. The
+    draws from ``rng`` do not depend on ``with_depth``."""
     from vgmvs_pretrain.datagen import resize_like_estimator
     from vgmvs_pretrain.rotation_views import sample_rotation
 
     which = rng.integers(0, len(tasks), batch)
-    imgs, R, t, pts = [], [], [], []
+    imgs, R, t, pts, depth = [], [], [], [], []
     for k in which:
         task = tasks[k]
         u = rng.random()
+        cur_depth = None
         if u < p_identity:
             cur, Rk, tk = task.reference, np.eye(3, dtype=np.float32), np.zeros(3, np.float32)
+            cur_depth = task.reference_depth
         elif u < p_identity + p_rotation and task.rotations is not None:
             R_c0_c = sample_rotation(rng, r_rotation_deg)
             cur = resize_like_estimator(task.rotations.image(R_c0_c), task.reference.shape[:2])
@@ -161,14 +199,23 @@ def make_batch(tasks: list[TaskViews], rng: np.random.Generator, batch: int, p_i
         else:
             i = task.sample_index(rng)
             cur, Rk, tk = task.images[i], task.R[i], task.t[i]
+            if task.depths is not None:
+                cur_depth = task.depths[i]
         imgs.append(np.stack([task.reference, cur]))
         R.append(Rk)
         t.append(tk)
         pts.append(task.points)
+        if with_depth:
+            unknown = np.zeros_like(task.reference_depth)
+            pair = np.stack([task.reference_depth, unknown if cur_depth is None else cur_depth.astype(np.float32)])
+            depth.append(pair / task.scale)
     swapped = rng.random(batch) < p_swap
     imgs = np.stack(imgs)
     imgs[swapped] = imgs[swapped][:, ::-1]
-    return imgs, swapped, np.stack(R), np.stack(t), np.stack(pts)
+    depth = np.stack(depth) if with_depth else None
+    if depth is not None:
+        depth[swapped] = depth[swapped][:, ::-1]
+    return Batch(imgs, swapped, np.stack(R), np.stack(t), np.stack(pts), depth)
 
 
 def to_input(torch, imgs: np.ndarray):
@@ -240,8 +287,9 @@ def _summary(a: np.ndarray, identity: list[tuple[float, float]]) -> dict:
     return out
 
 
-def _pose_step(model):
-    """The training forward as one module call, so DistributedDataParallel can wrap it."""
+def _pose_step(model, with_depth: bool = False):
+    """The training forward as one module call, so DistributedDataParallel can wrap it: pose encodings
+    [B, S, 9], and with ``with_depth`` also the dense head's depth [B, S, h, w] (the full aggregator pass)."""
     import torch
 
     class PoseStep(torch.nn.Module):
@@ -250,9 +298,33 @@ def _pose_step(model):
             self.inner = inner
 
         def forward(self, x):
-            return self.inner.predict_pose_enc(self.inner.aggregate(x, pose_only=True))
+            if not with_depth:
+                return self.inner.predict_pose_enc(self.inner.aggregate(x, pose_only=True))
+            tokens = self.inner.aggregate(x, pose_only=False)
+            depth, _ = self.inner.dense_head(tokens, tuple(x.shape[-2:]))
+            return self.inner.predict_pose_enc(tokens), depth[..., 0]
 
     return PoseStep(model)
+
+
+def initial_model(tc, with_depth: bool):
+    """The start weights of ``tc.init`` (or a seeded random model). With ``with_depth`` the model carries the
+    VGGT-Ω dense head; a pose-only start checkpoint (every stand-in before the depth loss) gets a freshly
+    initialised head, everything else loaded strictly."""
+    from vgmvs_vggt import build_model, init_random_weights, load_checkpoint, preset
+    from vgmvs_vggt.checkpoint import read_state_dict
+    from vgmvs_vggt.hub import local_checkpoint
+
+    if tc.init is None:
+        return init_random_weights(build_model(preset(tc.preset), enable_depth=with_depth), seed=tc.seed)
+    has_head = any(k.startswith("dense_head.") for k in read_state_dict(local_checkpoint(tc.init)))
+    if not with_depth or has_head:
+        return load_checkpoint(tc.init, preset_name=tc.preset, enable_depth=with_depth)
+    model = init_random_weights(build_model(preset(tc.preset), enable_depth=True), seed=tc.seed)
+    pose_only = load_checkpoint(tc.init, preset_name=tc.preset)  # the checked load of every other key
+    missing, unexpected = model.load_state_dict(pose_only.state_dict(), strict=False)
+    assert not unexpected and all(k.startswith("dense_head.") for k in missing), (missing, unexpected)
+    return model
 
 
 def _rank_spread(torch, model, dist) -> dict:
@@ -276,9 +348,8 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     import torch
     from tqdm import tqdm
     from vgmvs_adapters.train import init_distributed
-    from vgmvs_vggt import build_model, init_random_weights, load_checkpoint, preset
 
-    from vgmvs_pretrain.scene_loss import stand_in_loss
+    from vgmvs_pretrain.scene_loss import depth_loss, stand_in_loss
     from vgmvs_pretrain.train import photometric_jitter
 
     tc = cfg.train
@@ -312,10 +383,11 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
             rigs.append(TaskSceneRig(run_config))
             task.rotations = RotationViews(rigs[-1])
     val = [TaskViews(data_dir / "val" / name, cfg.val_shards_per_task, tc.points) for name in cfg.data.tasks]
-    if tc.init is not None:
-        model = load_checkpoint(tc.init, preset_name=tc.preset)
-    else:
-        model = init_random_weights(build_model(preset(tc.preset)), seed=tc.seed)
+    with_depth = tc.depth_weight > 0
+    if with_depth and not any(t.depths is not None for t in tasks):
+        raise ValueError("train.depth_weight > 0 but no training view has a depth label; render the views "
+                         "with data.store_depth: true")
+    model = initial_model(tc, with_depth)
     model.train()
     opt = torch.optim.AdamW(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
     rng = np.random.default_rng([tc.seed, dist.rank] if dist.enabled else tc.seed)
@@ -323,7 +395,7 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     step, elapsed = checkpoint.resume(ckpt, model, opt, rng)
     if dist.enabled and dist.rank > 0:  # the checkpoint holds rank 0's stream: the others draw their own
         rng = np.random.default_rng([tc.seed, dist.rank, step])
-    pose_step = _pose_step(model)
+    pose_step = _pose_step(model, with_depth)
     if dist.enabled:
         from torch.nn.parallel import DistributedDataParallel
 
@@ -343,7 +415,7 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
 
     log_path = out_dir / "train_log.csv"
     if dist.main:  # on resume the logs restart at the checkpoint's step: the steps after it are done again
-        checkpoint.start_log(log_path, "step,elapsed_s,lr,eps_point_mm,eps_rot_deg,loss,point,rot,qnorm\n", step)
+        checkpoint.start_log(log_path, "step,elapsed_s,lr,eps_point_mm,eps_rot_deg,loss,point,rot,qnorm,depth\n", step)
         checkpoint.start_jsonl_log(out_dir / "eval_log.jsonl", step)
     budget = tc.time_budget_min * 60.0
     scale = float(np.mean([t.scale for t in tasks]))
@@ -360,15 +432,20 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
         eps_r = _anneal(tc.eps_rot_deg, frac / tc.anneal_fraction)
         for group in opt.param_groups:
             group["lr"] = lr
-        imgs, swapped, R, t, pts = make_batch(tasks, rng, local_batch, tc.p_identity, tc.p_swap, tc.p_rotation,
-                                              tc.r_rotation_deg)
-        x = to_input(torch, imgs)
+        b = make_batch(tasks, rng, local_batch, tc.p_identity, tc.p_swap, tc.p_rotation, tc.r_rotation_deg,
+                       with_depth=with_depth)
+        x = to_input(torch, b.images)
         x = photometric_jitter(torch, x, rng)
-        paste_occluders(x, rng, tc.p_occluder)
-        enc = pose_step(x)[:, 1]
-        loss, terms = stand_in_loss(enc, torch.from_numpy(swapped), torch.from_numpy(R), torch.from_numpy(t),
-                                    torch.from_numpy(pts), eps_p / 1000.0 / scale, math.radians(eps_r),
+        pasted = paste_occluders(x, rng, tc.p_occluder)
+        out = pose_step(x)
+        enc = (out[0] if with_depth else out)[:, 1]
+        loss, terms = stand_in_loss(enc, torch.from_numpy(b.swapped), torch.from_numpy(b.R), torch.from_numpy(b.t),
+                                    torch.from_numpy(b.points), eps_p / 1000.0 / scale, math.radians(eps_r),
                                     tc.rot_weight, tc.qnorm_weight)
+        if with_depth:  # the dense auxiliary loss; a pasted box is not the scene, so its pixels carry no label
+            b.depth[:, 1][pasted] = 0.0
+            terms["depth"] = depth_loss(out[1], torch.from_numpy(b.depth))
+            loss = loss + tc.depth_weight * terms["depth"]
         opt.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), tc.grad_clip)
@@ -386,7 +463,8 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
             continue
         with open(log_path, "a") as f:
             f.write(f"{step},{elapsed:.1f},{lr:.3e},{eps_p:.4f},{eps_r:.4f},{loss.item():.5f},"
-                    f"{terms['point'].item():.5f},{terms['rot'].item():.5f},{terms['qnorm'].item():.5f}\n")
+                    f"{terms['point'].item():.5f},{terms['rot'].item():.5f},{terms['qnorm'].item():.5f},"
+                    f"{terms['depth'].item() if with_depth else 0.0:.5f}\n")
         if elapsed - last_ckpt >= tc.checkpoint_minutes * 60:
             save_checkpoint()
             last_ckpt = elapsed

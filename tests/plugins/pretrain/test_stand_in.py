@@ -315,3 +315,75 @@ def test_reference_points_leave_out_the_tool_and_the_empty_far_plane(tmp_path):
     del ref["far"]  # written before references stored their far plane: the camera's default one
     np.savez(task_dir / "reference.npz", **ref)
     assert len(TaskViews(task_dir, 1, 10_000).points) == 30 * 64
+
+
+def test_depth_loss_is_zero_at_the_label_and_ignores_unlabelled_pixels():
+    from vgmvs_pretrain.scene_loss import depth_loss
+
+    label = torch.full((2, 2, 4, 5), 1.5)
+    label[0, 1, :2] = 0.0  # no label (sky, a pasted box, a synthetic rotation's frame)
+    assert depth_loss(label.clone(), label).item() == 0.0
+    pred = label.clone()
+    pred[0, 1, :2] = 7.0  # wrong only where nothing is known: still free
+    assert depth_loss(pred, label).item() == 0.0
+    assert depth_loss(label * 2.0, label).item() == pytest.approx(math.log(2.0), rel=1e-6)
+    assert depth_loss(label, torch.zeros_like(label)).item() == 0.0
+
+
+def test_depth_labels_are_stored_batched_and_train_the_dense_head(tmp_path, monkeypatch):
+    import cv2
+    from safetensors import safe_open
+
+    from vgmvs_pretrain import scene_data, scene_rig
+    from vgmvs_pretrain.scene_train import TaskViews, initial_model, make_batch, train
+    from vgmvs_vggt import load_checkpoint
+
+    original = scene_rig.TaskSceneRig
+    monkeypatch.setattr(scene_rig, "TaskSceneRig", lambda path: original(path, SMALL_CAMERA))
+    cfg = _tiny_config()
+    cfg = cfg.model_copy(update={"data": cfg.data.model_copy(update={"store_depth": True})})
+    out = tmp_path / "data"
+    scene_data.generate(cfg.data, out / "train", workers=1, progress=False)
+    scene_data.generate(cfg.data.model_copy(update={"seed": 7, "shards_per_task": 1}), out / "val", workers=1,
+                        progress=False)
+    task_dir = out / "train" / "ram_insertion"
+    with np.load(scene_data.shard_file(task_dir, 0)) as z:
+        depths, T_w_c = z["depths"], z["T_w_c"]
+    assert depths.shape == (3, 48, 64) and depths.dtype == np.float16
+    rig = original(_run_config(), SMALL_CAMERA)
+    try:  # a stored label is the render's own depth at the model input
+        direct = cv2.resize(rig.render(T_w_c[1])[1], (64, 48), interpolation=cv2.INTER_NEAREST)
+    finally:
+        rig.close()
+    np.testing.assert_allclose(depths[1], np.where(direct < 2.0 * 0.999, direct, 0), rtol=2e-3)
+
+    views = TaskViews(task_dir, 2, 16)
+    assert views.depths.shape == (6, 48, 64) and views.reference_depth.shape == (48, 64)
+    b = make_batch([views], np.random.default_rng(0), 32, p_identity=0.3, p_swap=0.5, with_depth=True)
+    ref_slot = np.where(b.swapped, 1, 0)
+    for n in range(32):  # the reference's label follows the reference when a pair is fed current-first
+        np.testing.assert_allclose(b.depth[n, ref_slot[n]], views.reference_depth / views.scale)
+    same = make_batch([views], np.random.default_rng(0), 32, p_identity=0.3, p_swap=0.5)
+    assert same.depth is None and np.array_equal(same.images, b.images)  # the draws do not depend on depth
+
+    pose_run = train(cfg, out, tmp_path / "pose", progress=False)  # a pose-only model, like every stand-in so far
+    assert pose_run["steps"] >= 1
+    tc = cfg.train.model_copy(update={"init": str(tmp_path / "pose" / "model.safetensors"), "depth_weight": 0.5})
+    start = initial_model(tc, with_depth=True)
+    pose_only = load_checkpoint(tmp_path / "pose" / "model.safetensors").state_dict()
+    for k, v in start.state_dict().items():
+        if not k.startswith("dense_head."):
+            assert torch.equal(v, pose_only[k]), k
+    run = train(cfg.model_copy(update={"train": tc}), out, tmp_path / "depth", progress=False)
+    rows = (tmp_path / "depth" / "train_log.csv").read_text().splitlines()
+    assert rows[0].endswith(",depth") and all(float(r.split(",")[-1]) > 0 for r in rows[1:])
+    with safe_open(str(tmp_path / "depth" / "model.safetensors"), "pt") as f:
+        assert any(k.startswith("dense_head.") for k in f.keys())
+    load_checkpoint(tmp_path / "depth" / "model.safetensors")  # the estimator's load drops the head
+    assert run["steps"] >= 1
+    no_depth = out / "plain"  # views rendered without depth labels, a run that asks for the depth loss
+    scene_data.generate(_tiny_config().data, no_depth / "train", workers=1, progress=False)
+    scene_data.generate(_tiny_config().data.model_copy(update={"seed": 7, "shards_per_task": 1}),
+                        no_depth / "val", workers=1, progress=False)
+    with pytest.raises(ValueError, match="store_depth"):
+        train(cfg.model_copy(update={"train": tc}), no_depth, tmp_path / "none", progress=False)
