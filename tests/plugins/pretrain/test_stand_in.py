@@ -333,7 +333,6 @@ def test_depth_loss_is_zero_at_the_label_and_ignores_unlabelled_pixels():
 def test_depth_labels_are_stored_batched_and_train_the_dense_head(tmp_path, monkeypatch):
     import cv2
     from safetensors import safe_open
-
     from vgmvs_pretrain import scene_data, scene_rig
     from vgmvs_pretrain.scene_train import TaskViews, initial_model, make_batch, train
     from vgmvs_vggt import load_checkpoint
