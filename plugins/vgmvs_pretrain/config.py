@@ -146,10 +146,12 @@ class StandInConfig(_Strict):
     train: StandInTrainConfig = StandInTrainConfig()
 
     @model_validator(mode="after")
-    def _extra_sets_share_the_input_size(self) -> StandInConfig:
+    def _extra_sets_share_the_input_size_and_depth(self) -> StandInConfig:
         # every view set is stacked into the same batches: an extra set takes the main set's size unless it
         # names one, and a different one is an error here rather than a shape error an hour into training
         for name, extra in self.extra_data.items():
+            if "store_depth" not in extra.model_fields_set:  # depth labels too, unless a set says otherwise
+                extra.store_depth = self.data.store_depth
             if "model_hw" not in extra.model_fields_set:
                 extra.model_hw = self.data.model_hw
             elif tuple(extra.model_hw) != tuple(self.data.model_hw):

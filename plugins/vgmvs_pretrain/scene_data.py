@@ -81,6 +81,12 @@ def generate_task_shards(task_index: int, run_config: str, cfg, task_dir: Path, 
 
     torch.set_num_threads(1)  # one process per core renders; the resize is tiny
     todo = [k for k in shards if not shard_file(task_dir, k).exists()]
+    if cfg.store_depth:  # a shard on disk is skipped, so one rendered without depth would stay without it
+        for k in sorted(set(shards) - set(todo)):
+            with np.load(shard_file(task_dir, k)) as z:
+                if "depths" not in z.files:
+                    raise ValueError(f"{shard_file(task_dir, k)} was rendered without depth labels; render the "
+                                     "store_depth views into another --out")
     if not todo:
         return 0
     task_dir.mkdir(parents=True, exist_ok=True)

@@ -286,9 +286,11 @@ def test_view_weights_must_name_a_view_set_of_the_config():
     assert cfg.train.view_weights == {"on_loop": 0.3}
 
 
-def test_extra_view_sets_take_the_main_input_size_and_refuse_another():
-    cfg = StandInConfig.model_validate({"data": {"model_hw": [240, 320]}, "extra_data": {"orbit": {"seed": 1}}})
+def test_extra_view_sets_take_the_main_input_size_and_depth_and_refuse_another_size():
+    cfg = StandInConfig.model_validate({"data": {"model_hw": [240, 320], "store_depth": True},
+                                        "extra_data": {"orbit": {"seed": 1}, "far": {"store_depth": False}}})
     assert tuple(cfg.extra_data["orbit"].model_hw) == (240, 320)
+    assert cfg.extra_data["orbit"].store_depth and not cfg.extra_data["far"].store_depth
     with pytest.raises(ValueError, match=r"extra_data.orbit.model_hw \[128, 160\] differs from data.model_hw"):
         StandInConfig.model_validate({"data": {"model_hw": [240, 320]},
                                       "extra_data": {"orbit": {"model_hw": [128, 160]}}})
@@ -386,3 +388,5 @@ def test_depth_labels_are_stored_batched_and_train_the_dense_head(tmp_path, monk
                         no_depth / "val", workers=1, progress=False)
     with pytest.raises(ValueError, match="store_depth"):
         train(cfg.model_copy(update={"train": tc}), no_depth, tmp_path / "none", progress=False)
+    with pytest.raises(ValueError, match="rendered without depth labels"):  # not silently skipped as done
+        scene_data.generate(cfg.data, no_depth / "train", workers=1, progress=False)
