@@ -1,7 +1,8 @@
 # The cable scenes' stand-in for VGGT-Ω (models/vggt_omega_small_scenes_cables/MODEL_CARD.md), stage J:
 #   vgmvs pretrain scene-train configs/pretrain/vggt_omega_small_scenes_cables.yaml --out runs/standin_j
-# The views are the cable scenes' share of configs/pretrain/vggt_omega_small_scenes.yaml (same samplers and
-# seeds, so an --out whose data/ holds that config's views renders nothing new). RAM insertion keeps its own
+# The views are the cable scenes' share of configs/pretrain/vggt_omega_small_scenes.yaml: an --out whose data/
+# holds that config's views renders nothing new. A fresh --out renders the same samplers at other poses (a
+# shard's poses depend on the task's index in data.tasks, and here the cable scenes are tasks 0 and 1). RAM insertion keeps its own
 # model (models/vggt_omega_small_scenes). Rerunning the same command resumes both the rendering and the training.
 data:
   # the task's run config: its scene and the robot that servos in it, with that robot's real camera mount
