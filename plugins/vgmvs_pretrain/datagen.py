@@ -22,11 +22,16 @@ def shard_path(root: Path, index: int) -> Path:
     return root / f"scene_{index:06d}.npz"
 
 
+def saw_scene(depth: np.ndarray, far: float) -> np.ndarray:
+    """Pixels whose ray hit a surface; the rest read the far plane (sky: no scene point there)."""
+    return depth < far * 0.999
+
+
 def mean_point_distance(depth: np.ndarray, K: np.ndarray, far: float) -> float:
     """Mean Euclidean distance of the back-projected pixels to the camera centre (VGGT's scene scale)."""
     h, w = depth.shape
     v, u = np.mgrid[0:h, 0:w]
-    valid = depth < far * 0.999
+    valid = saw_scene(depth, far)
     if not valid.any():
         return float("nan")
     x = (u[valid] - K[0, 2]) / K[0, 0]

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vgmvs_pretrain.datagen import mean_point_distance, resize_like_estimator
+from vgmvs_pretrain.datagen import mean_point_distance, resize_like_estimator, saw_scene
 from vgmvs_pretrain.offsets import sample_offset_view
 
 
@@ -51,7 +51,7 @@ def depth_label(depth: np.ndarray, model_hw: tuple[int, int], far: float) -> np.
     import cv2
 
     small = cv2.resize(depth, (model_hw[1], model_hw[0]), interpolation=cv2.INTER_NEAREST)
-    return np.where(small < far * 0.999, small, 0.0).astype(np.float16)
+    return np.where(saw_scene(small, far), small, 0.0).astype(np.float16)
 
 
 def write_reference(rig, task_dir: Path, model_hw: tuple[int, int]) -> None:

@@ -24,6 +24,7 @@ import numpy as np
 
 from vgmvs import se3
 from vgmvs_pretrain import checkpoint
+from vgmvs_pretrain.datagen import saw_scene
 from vgmvs_pretrain.scene_data import shard_file
 
 T_BINS_MM = (0.2, 1, 3, 10, 30, 100, 320)
@@ -48,7 +49,7 @@ class TaskViews:
             K, depth, tool = z["K"], z["depth"], z["tool_mask"]
             far = float(z["far"]) if "far" in z else _DEFAULT_FAR_M  # older references: the default plane
             # the depth head's label of the reference (older references: the area-resized depth, sky cut)
-            label = z["depth_label"] if "depth_label" in z else np.where(z["depth"] < far * 0.999, z["depth"], 0)
+            label = z["depth_label"] if "depth_label" in z else np.where(saw_scene(depth, far), depth, 0.0)
         images, poses, depths = [], [], []
         for k in range(shards):
             with np.load(shard_file(task_dir, k)) as z:
@@ -64,7 +65,7 @@ class TaskViews:
         self._label()
         # the reference's scene points (not the tool's, nor the empty sky at the far plane, whose 2 m "points"
         # charged every rotation error ~9x in cable insertion), scale-normalised, in the reference camera
-        v, u = np.nonzero(~tool & (depth < far * 0.999))
+        v, u = np.nonzero(~tool & saw_scene(depth, far))
         pick = np.random.default_rng(seed).choice(len(v), size=min(n_points, len(v)), replace=False)
         z = depth[v[pick], u[pick]]
         pts = np.stack([(u[pick] - K[0, 2]) / K[0, 0] * z, (v[pick] - K[1, 2]) / K[1, 1] * z, z], axis=1)
