@@ -146,21 +146,23 @@ class TaskViews:
         return len(self.images)
 
 
-def paste_occluders(x, rng: np.random.Generator, p: float) -> np.ndarray:
-    """In place: with probability p per sample, a flat-coloured box over 5-30 % of frame 1 (x: B, S, 3, h, w).
-    Returns where boxes were pasted [B, h, w] (their pixels have no depth label)."""
+def paste_occluders(x, rng: np.random.Generator, p: float, current: np.ndarray) -> np.ndarray:
+    """In place: with probability p per sample, a flat-coloured box over 5-30 % of the current image
+    (x: B, S, 3, h, w; ``current`` [B]: the index of each sample's current frame, 0 where the pair is swapped),
+    as the benchmark's occluders are in the current image only.
+    Returns where boxes were pasted [B, S, h, w] (their pixels have no depth label)."""
     import torch
 
-    B, _, _, h, w = x.shape
-    pasted = np.zeros((B, h, w), bool)
+    B, S, _, h, w = x.shape
+    pasted = np.zeros((B, S, h, w), bool)
     for b in np.nonzero(rng.random(B) < p)[0]:
         area = rng.uniform(0.05, 0.3) * h * w
         aspect = math.exp(rng.uniform(-1.0, 1.0))
         bh, bw = min(h, int(math.sqrt(area / aspect))), min(w, int(math.sqrt(area * aspect)))
         y0, x0 = int(rng.integers(0, h - bh + 1)), int(rng.integers(0, w - bw + 1))
         colour = torch.from_numpy(rng.uniform(0, 1, 3).astype(np.float32))[:, None, None]
-        x[b, 1, :, y0:y0 + bh, x0:x0 + bw] = colour
-        pasted[b, y0:y0 + bh, x0:x0 + bw] = True
+        x[b, current[b], :, y0:y0 + bh, x0:x0 + bw] = colour
+        pasted[b, current[b], y0:y0 + bh, x0:x0 + bw] = True
     return pasted
 
 
@@ -437,14 +439,14 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
                        with_depth=with_depth)
         x = to_input(torch, b.images)
         x = photometric_jitter(torch, x, rng)
-        pasted = paste_occluders(x, rng, tc.p_occluder)
+        pasted = paste_occluders(x, rng, tc.p_occluder, np.where(b.swapped, 0, 1))
         out = pose_step(x)
         enc = (out[0] if with_depth else out)[:, 1]
         loss, terms = stand_in_loss(enc, torch.from_numpy(b.swapped), torch.from_numpy(b.R), torch.from_numpy(b.t),
                                     torch.from_numpy(b.points), eps_p / 1000.0 / scale, math.radians(eps_r),
                                     tc.rot_weight, tc.qnorm_weight)
         if with_depth:  # the dense auxiliary loss; a pasted box is not the scene, so its pixels carry no label
-            b.depth[:, 1][pasted] = 0.0
+            b.depth[pasted] = 0.0
             terms["depth"] = depth_loss(out[1], torch.from_numpy(b.depth))
             loss = loss + tc.depth_weight * terms["depth"]
         opt.zero_grad(set_to_none=True)

@@ -319,6 +319,20 @@ def test_reference_points_leave_out_the_tool_and_the_empty_far_plane(tmp_path):
     assert len(TaskViews(task_dir, 1, 10_000).points) == 30 * 64
 
 
+def test_occluder_boxes_go_into_the_current_image_whichever_the_frame_order():
+    from vgmvs_pretrain.scene_train import paste_occluders
+
+    x = torch.zeros(6, 2, 3, 12, 16)
+    current = np.array([1, 0, 1, 0, 1, 0])  # 0: the pair is swapped, the current image comes first
+    pasted = paste_occluders(x, np.random.default_rng(0), 1.0, current)
+    changed = (x != 0).any(dim=2).numpy()
+    for b, c in enumerate(current):
+        assert pasted[b, c].mean() >= 0.04  # a box of 5-30 % of the image (integer sides)
+        assert not pasted[b, 1 - c].any() and not changed[b, 1 - c].any()  # the reference is left clean
+    # the mask is where the box is (a colour drawn as exactly 0 in all channels would be a 1-in-2^72 event)
+    np.testing.assert_array_equal(changed, pasted)
+
+
 def test_depth_loss_is_zero_at_the_label_and_ignores_unlabelled_pixels():
     from vgmvs_pretrain.scene_loss import depth_loss
 
