@@ -1,7 +1,7 @@
 # The cable scenes' stand-in at the camera's full resolution (240x320 model input, long_side 320), stage L:
 #   vgmvs pretrain scene-data  configs/pretrain/vggt_omega_small_scenes_cables_320.yaml --out runs/standin_l
 #   vgmvs pretrain scene-train configs/pretrain/vggt_omega_small_scenes_cables_320.yaml --out runs/standin_l
-# Why: the cable scenes are flat, untextured polygons (a grey box and a cable on a plain green backdrop; a
+# Why: the cable scenes are flat, untextured polygons (seen from above: a grey holder and a cable on a dark-green mat of 5 % contrast noise; a
 # laptop whose ports sit just above the gripper). At 128x160 the false fixed points of the 128x160 model
 # (10-30 mm / 2-8 deg from the goal) differ from the reference by 1-2 px edge shifts; at 240x320 by 2-4 px.
 # The samplers and seeds are those of vggt_omega_small_scenes_cables.yaml, fewer shards (a 240x320 training
