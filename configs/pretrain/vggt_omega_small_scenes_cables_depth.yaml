@@ -1,12 +1,18 @@
-# The cable scenes' stand-in with the dense auxiliary loss (not yet trained; docs/stand_in.md, "What next"):
-#   vgmvs pretrain scene-data  configs/pretrain/vggt_omega_small_scenes_cables_depth.yaml --out runs/standin_d
-#   vgmvs pretrain scene-train configs/pretrain/vggt_omega_small_scenes_cables_depth.yaml --out runs/standin_d
-# Why: the cable scenes are flat, untextured polygons; a tilt and the sideways move that keeps the target in
-# place differ there only by perspective. VGGT learns geometry from dense depth and point supervision; here
+# The cable scenes' stand-in with the dense auxiliary loss: stage D2 of models/vggt_omega_small_scenes_cables
+# (2026-12-19, docs/stand_in.md item 13; its model card has the measured figures):
+#   vgmvs pretrain scene-data  configs/pretrain/vggt_omega_small_scenes_cables_depth.yaml --out runs/standin_d2 --workers 2
+#   vgmvs pretrain scene-dagger configs/pretrain/vggt_omega_small_scenes_cables_depth.yaml --weights MODEL \
+#     --out runs/standin_d2 --name dagger_k --shards 12 --starts-per-shard 10 --seed 301 --workers 2
+#   vgmvs pretrain scene-train configs/pretrain/vggt_omega_small_scenes_cables_depth.yaml --out runs/standin_d2 \
+#     --workers 2 --set "extra_views=[dagger_k]" --set "train.view_weights={dagger_k: 0.3}" --set train.time_budget_min=55
+# (D2 started from stage K, which was the shipped file then; train.init now names D2 itself, so a rerun is a
+# further stage.)
+# Why: the cable scenes are flat, weakly textured polygons; a tilt and the sideways move that keeps the target
+# in place differ there only by perspective. VGGT learns geometry from dense depth and point supervision; here
 # the VGGT-Ω depth head (dropped at servo time) is trained on the simulator's exact depth of every view, so the
 # aggregator the camera head reads has to encode each surface's depth. The samplers and seeds are those of
 # vggt_omega_small_scenes_cables.yaml, with depth labels (store_depth), so a new --out is needed (shards
-# rendered without depth are refused). Starts from the shipped 128x160 cable model; its depth head starts fresh.
+# rendered without depth are refused). A pose-only start checkpoint gets a fresh depth head.
 data:
   tasks:
     cable_picking: configs/cable_picking.yaml
