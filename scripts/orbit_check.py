@@ -13,14 +13,15 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from vgmvs_pretrain.dagger import JITTER_VIEWS  # the views scene-dagger appends around each loop's end state
 
-JITTER_VIEWS = 6  # scene-dagger appends this many views around each loop's end state
+from vgmvs import se3
 
 
 def stopped_states(task_dir: Path):
     """T_c0_c of the last recorded tick of every stopped loop, and the reference."""
     ref = np.load(task_dir / "reference.npz")
-    inv_T_w_c0 = np.linalg.inv(ref["T_w_c0"])
+    inv_T_w_c0 = se3.inv(ref["T_w_c0"])
     shards: dict[int, np.ndarray] = {}
     seen: dict[int, int] = {}
     out = []
@@ -40,7 +41,7 @@ def report(task_dir: Path) -> str:
     states, ref = stopped_states(task_dir)
     if not states:
         return f"{task_dir.name}: no stopped loop"
-    p = (np.linalg.inv(ref["T_w_c0"]) @ np.append(ref["look_at"], 1.0))[:3]  # look-at point, reference camera
+    p = (se3.inv(ref["T_w_c0"]) @ np.append(ref["look_at"], 1.0))[:3]  # look-at point, reference camera
     f = ref["K"][:2, :2]
     rows = []
     for T in states:
@@ -48,8 +49,8 @@ def report(task_dir: Path) -> str:
         rest = t - (p - R @ p)
         p_cur = R.T @ (p - t)
         moved_px = f @ (p_cur[:2] / p_cur[2] - p[:2] / p[2])
-        angle = np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1)))
-        rows.append((np.linalg.norm(t) * 1e3, angle, np.linalg.norm(rest) * 1e3, np.linalg.norm(moved_px)))
+        rows.append((se3.translation_norm(T) * 1e3, np.degrees(se3.angle(T)), np.linalg.norm(rest) * 1e3,
+                     np.linalg.norm(moved_px)))
     a = np.array(rows)
     t_mm, deg, rest_mm, px = np.median(a, axis=0)
     share = np.median(a[:, 2] / np.maximum(a[:, 0], 1e-9))

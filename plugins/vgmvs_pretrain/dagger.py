@@ -34,8 +34,11 @@ from vgmvs_pretrain.scene_data import _atomic_savez, shard_file, write_reference
 KINDS = ("near", "small", "large")
 
 
+JITTER_VIEWS = 6  # views recorded around each loop's end state (scripts/orbit_check.py reads them)
+
+
 def flow_servo(rig, predict, T_w_c_start: np.ndarray, scale: float, rng: np.random.Generator, *,
-               max_ticks: int = 150, record_every: int = 3, jitter_views: int = 6,
+               max_ticks: int = 150, record_every: int = 3, jitter_views: int = JITTER_VIEWS,
                tick_t_m: float = 0.008, tick_R_deg: float = 2.0, min_height_m: float = 0.0,
                tau_t_m: float = 0.0003, tau_R_rad: float = math.radians(0.3)) -> dict:
     """One start. ``predict(rgb) -> (R, t_normalised)`` of T_c_c0. Returns the kept poses, their full-size
