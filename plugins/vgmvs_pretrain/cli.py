@@ -183,11 +183,14 @@ def cmd_scene_dagger(args) -> int:
     if not Path(args.weights).exists():
         print(f"error: --weights {args.weights}: no such file")
         return 2
+    if min(args.kind_probs) < 0 or abs(sum(args.kind_probs) - 1.0) > 1e-6:
+        print(f"error: --kind-probs {' '.join(f'{p:g}' for p in args.kind_probs)}: shares must be >= 0 and sum to 1")
+        return 2
     for task, run_config in cfg.data.tasks.items():
         task_dir = Path(args.out) / "data" / args.name / task
         report = collect(run_config, args.weights, task_dir, args.shards, seed=args.seed,
-                         starts_per_shard=args.starts_per_shard, model_hw=tuple(cfg.data.model_hw),
-                         workers=args.workers)
+                         starts_per_shard=args.starts_per_shard, kind_probs=tuple(args.kind_probs),
+                         model_hw=tuple(cfg.data.model_hw), workers=args.workers)
         print(f"{task}: " + json.dumps(report))
     print(f"add them to training with --set 'extra_views=[{args.name}]'")
     return 0
@@ -294,6 +297,9 @@ def register(subparsers) -> None:
     q.add_argument("--shards", type=int, default=24, help="shards per task (missing ones are made)")
     q.add_argument("--starts-per-shard", type=int, default=10)
     q.add_argument("--seed", type=int, default=100, help="the starts' seed (never a benchmark seed)")
+    q.add_argument("--kind-probs", type=float, nargs=3, default=[0.2, 0.45, 0.35],
+                   metavar=("NEAR", "SMALL", "LARGE"),
+                   help="shares of near / small / large starts (sum 1); large-heavy rounds visit far, tilted states")
     q.set_defaults(func=cmd_scene_dagger)
     q = sub.add_parser("scene-curve", help="a stand-in run's held-out error per bin over training (markdown)")
     q.add_argument("run", help="the run folder (holds eval_log.jsonl)")

@@ -404,3 +404,23 @@ def test_depth_labels_are_stored_batched_and_train_the_dense_head(tmp_path, monk
         train(cfg.model_copy(update={"train": tc}), no_depth, tmp_path / "none", progress=False)
     with pytest.raises(ValueError, match="rendered without depth labels"):  # not silently skipped as done
         scene_data.generate(cfg.data, no_depth / "train", workers=1, progress=False)
+
+
+def test_scene_dagger_takes_the_share_of_each_start_kind_and_refuses_shares_that_do_not_sum_to_one(
+        tmp_path, monkeypatch, capsys):
+    import vgmvs_pretrain.dagger
+
+    from vgmvs.cli import main
+
+    weights = tmp_path / "model.safetensors"
+    weights.write_bytes(b"")  # only its existence is checked before the loops start
+    seen = []
+    monkeypatch.setattr(vgmvs_pretrain.dagger, "collect", lambda *a, **kw: seen.append(kw["kind_probs"]) or {})
+    args = ["pretrain", "scene-dagger", str(folder("configs") / "pretrain" / "vggt_omega_small_scenes.yaml"),
+            "--set", f"data.tasks={{ram_insertion: {_run_config()}}}", "--weights", str(weights),
+            "--out", str(tmp_path / "run")]
+    assert main([*args, "--kind-probs", "0.5", "0.5", "0.5"]) == 2
+    assert "--kind-probs 0.5 0.5 0.5: shares must be >= 0 and sum to 1" in capsys.readouterr().out
+    assert seen == []
+    assert main([*args, "--kind-probs", "0.1", "0.3", "0.6"]) == 0
+    assert seen == [(0.1, 0.3, 0.6)]
