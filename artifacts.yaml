@@ -19,8 +19,8 @@
   made_by: >-
     vgmvs pretrain scene-train configs/pretrain/vggt_omega_small_scenes.yaml --out runs/standin
     && vgmvs pretrain export runs/standin/checkpoint.pt --out models/vggt_omega_small_scenes/model.safetensors
-    (the bundled file took eight stages, one of them with on-loop views from `vgmvs pretrain scene-dagger`:
-    models/vggt_omega_small_scenes/MODEL_CARD.md)
+    (the bundled file took nine stages, the last two with on-loop views from `vgmvs pretrain scene-dagger`,
+    stage H2's with --kind-probs 0.1 0.3 0.6: models/vggt_omega_small_scenes/MODEL_CARD.md)
 - path: models/vggt_omega_small_scenes_cables/model.safetensors
   made_by: >-
     four stages (models/vggt_omega_small_scenes_cables/MODEL_CARD.md has each command): I, vgmvs pretrain
