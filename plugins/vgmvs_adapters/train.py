@@ -168,12 +168,15 @@ def _labels(pairs: Pairs, device: torch.device) -> tuple[Tensor, Tensor]:
     return q.float().to(device), L[:, :3, 3].float().to(device)
 
 
-def _fingerprint(cfg: FinetuneConfig, dataset, estimator_info: dict[str, Any]) -> str:
+def _fingerprint(cfg: FinetuneConfig, dataset, estimator_info: dict[str, Any],
+                 estimator_files: dict[str, str] | None = None) -> str:
     train = cfg.train.model_dump(mode="json")
     for k in ("stop_after", "progress", "rerun", "threads", "backend"):
         train.pop(k, None)
     doc = {"train": train, "augment": cfg.augment.model_dump(mode="json"), "dataset": str(Path(dataset.path).resolve()),
            "n_images": len(dataset), "estimator": estimator_info}
+    if estimator_files:  # content digests of the estimator's files (vgmvs adapt passes them)
+        doc["estimator_files"] = estimator_files
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -246,7 +249,7 @@ class Trainer:
         self.cache_train = self.tc.cache_tokens and not cfg.augment.enabled
         self._train_cache: dict[tuple[int, int], Tensor] = {}
         self.estimator_info = self.provenance.get("estimator", {"class": type(estimator).__name__})
-        self.fingerprint = _fingerprint(cfg, dataset, self.estimator_info)
+        self.fingerprint = _fingerprint(cfg, dataset, self.estimator_info, self.provenance.get("estimator_files"))
         self.scale_init: float | None = None  # translation_scale: fit — the scale training started from
         self.rec = None
 
@@ -373,9 +376,9 @@ class Trainer:
             return 0
         state = torch.load(self.ckpt_path, map_location=self.device, weights_only=True)
         if state.get("fingerprint") != self.fingerprint:
-            raise ValueError(f"{self.ckpt_path} was written by a run with another config or dataset "
-                             f"({state.get('fingerprint')} != {self.fingerprint}); pass --no-resume to start over "
-                             "or --work to use another folder")
+            raise ValueError(f"{self.ckpt_path} was written by a run with another config, dataset or estimator "
+                             f"checkpoint ({state.get('fingerprint')} != {self.fingerprint}); pass --no-resume to "
+                             "start over or --work to use another folder")
         self.trainable.load_state_dict(state["trainable"])
         self.opt.load_state_dict(state["optimizer"])
         self.sched.load_state_dict(state["scheduler"])

@@ -200,3 +200,27 @@ def test_run_config_loads_the_artifact(tmp_path, data):
         parts.close()
     assert result.reason in ("timeout", "converged", "workspace", "estimator_failed")
     assert result.iterations > 0
+
+
+def test_resume_refuses_a_checkpoint_overwritten_in_place(tmp_path, data):
+    """Same config, same checkpoint path, other weights in the file: the old run's head must not be resumed
+    (it would pair a head fine-tuned from the old weights with the new trunk)."""
+    from safetensors.torch import save_file
+    from vgmvs_vggt import build_model, init_random_weights, preset
+
+    weights = tmp_path / "trunk.safetensors"
+
+    def write_trunk(seed):
+        sd = init_random_weights(build_model(preset("vggt_omega_tiny")), seed=seed).state_dict()
+        save_file({k: v.contiguous() for k, v in sd.items()}, str(weights))
+
+    write_trunk(0)
+    cfg = finetune_config(tmp_path / "c.yaml", epochs=2)
+    out = tmp_path / "c.safetensors"
+    args = ["adapt", str(cfg), "--dataset", str(data), "--out", str(out), "--set", f"estimator.checkpoint={weights}",
+            "--set", "estimator.allow_random_weights=false"]
+    assert adapt_cli([*args, "--set", "adapter.train.stop_after=1"]) == 0
+    assert adapt_cli([*args, "--set", "adapter.train.stop_after=1"]) == 0  # unchanged file: resumes
+    write_trunk(1)
+    with pytest.raises(ValueError, match="estimator checkpoint"):
+        adapt_cli(args)
