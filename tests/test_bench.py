@@ -339,7 +339,7 @@ def test_a_table_of_an_unfinished_bench_says_it_is_incomplete(tmp_path):
 
 
 def test_input_digests_name_the_files_a_run_reads(tmp_path):
-    from vgmvs.bench.config import input_digests
+    from vgmvs.resources import input_digests
 
     weights = tmp_path / "model.safetensors"
     weights.write_bytes(b"first weights")

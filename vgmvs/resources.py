@@ -19,6 +19,7 @@ A path found in none of them is left as written, and the component that opens it
 from __future__ import annotations
 
 import difflib
+import hashlib
 import importlib.util
 import json
 import shutil
@@ -216,3 +217,37 @@ def check_input_files(data: dict[str, Any], source: str, sections: tuple[str, ..
                     problems.append(f"{source}: {field}: {value}: {why}; point it at a complete .safetensors file")
     if problems:
         raise ConfigError("\n".join(problems))
+
+
+_DIGESTS: dict[tuple[str, int, int], str] = {}  # (resolved path, size, mtime) -> digest: each file hashed once
+
+
+def input_digests(run: dict[str, Any]) -> dict[str, str]:
+    """The files a config reads (model checkpoints, adaptation artifacts, ...): for each path string in ``run``
+    that names an existing file, the first 16 hex digits of its SHA-256. A fingerprint that holds the path only
+    cannot tell a finished run from one whose checkpoint was overwritten in place since (bench trials,
+    fine-tunes). A file is hashed again only when its size or modification time changed."""
+    out: dict[str, str] = {}
+
+    def walk(node: Any) -> None:
+        if isinstance(node, dict):
+            for v in node.values():
+                walk(v)
+        elif isinstance(node, list):
+            for v in node:
+                walk(v)
+        elif isinstance(node, str) and looks_like_path(node):
+            path = Path(resolve_input_path(node, None))
+            if path.is_file():
+                st = path.stat()
+                key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+                if key not in _DIGESTS:
+                    digest = hashlib.sha256()
+                    with open(path, "rb") as f:
+                        for block in iter(lambda: f.read(1 << 20), b""):
+                            digest.update(block)
+                    _DIGESTS[key] = digest.hexdigest()[:16]
+                out[node] = _DIGESTS[key]
+
+    walk(run)
+    return out

@@ -35,6 +35,7 @@ import torch
 from torch import Tensor, nn
 
 from vgmvs import se3
+from vgmvs.resources import input_digests
 from vgmvs_adapters import augment as aug
 from vgmvs_adapters.finetune_config import FinetuneConfig
 from vgmvs_adapters.losses import (
@@ -168,14 +169,16 @@ def _labels(pairs: Pairs, device: torch.device) -> tuple[Tensor, Tensor]:
     return q.float().to(device), L[:, :3, 3].float().to(device)
 
 
-def _fingerprint(cfg: FinetuneConfig, dataset, estimator_info: dict[str, Any],
-                 estimator_files: dict[str, str] | None = None) -> str:
+def _fingerprint(cfg: FinetuneConfig, dataset, estimator_info: dict[str, Any]) -> str:
     train = cfg.train.model_dump(mode="json")
     for k in ("stop_after", "progress", "rerun", "threads", "backend"):
         train.pop(k, None)
     doc = {"train": train, "augment": cfg.augment.model_dump(mode="json"), "dataset": str(Path(dataset.path).resolve()),
            "n_images": len(dataset), "estimator": estimator_info}
-    if estimator_files:  # content digests of the estimator's files (vgmvs adapt passes them)
+    # the content of the files the estimator reads (its checkpoint), not only their paths: a checkpoint
+    # overwritten in place must not resume (or re-export) the run fine-tuned from the old weights
+    estimator_files = input_digests(estimator_info)
+    if estimator_files:
         doc["estimator_files"] = estimator_files
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
@@ -249,7 +252,7 @@ class Trainer:
         self.cache_train = self.tc.cache_tokens and not cfg.augment.enabled
         self._train_cache: dict[tuple[int, int], Tensor] = {}
         self.estimator_info = self.provenance.get("estimator", {"class": type(estimator).__name__})
-        self.fingerprint = _fingerprint(cfg, dataset, self.estimator_info, self.provenance.get("estimator_files"))
+        self.fingerprint = _fingerprint(cfg, dataset, self.estimator_info)
         self.scale_init: float | None = None  # translation_scale: fit — the scale training started from
         self.rec = None
 

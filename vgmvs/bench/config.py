@@ -324,42 +324,6 @@ def trial_fingerprint(spec: TrialSpec) -> str:
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
 
-_DIGESTS: dict[tuple[str, int, int], str] = {}  # (resolved path, size, mtime) -> digest: each file hashed once
-
-
-def input_digests(run: dict[str, Any]) -> dict[str, str]:
-    """The files a trial's run reads (model checkpoints, adaptation artifacts, ...): for each path string in
-    ``run`` that names an existing file, the first 16 hex digits of its SHA-256. A trial fingerprint holds the
-    path only; these tell a finished trial from one whose checkpoint was overwritten in place since. A file is
-    hashed again only when its size or modification time changed."""
-    from vgmvs.resources import looks_like_path, resolve_input_path
-
-    out: dict[str, str] = {}
-
-    def walk(node: Any) -> None:
-        if isinstance(node, dict):
-            for v in node.values():
-                walk(v)
-        elif isinstance(node, list):
-            for v in node:
-                walk(v)
-        elif isinstance(node, str) and looks_like_path(node):
-            path = Path(resolve_input_path(node, None))
-            if path.is_file():
-                st = path.stat()
-                key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
-                if key not in _DIGESTS:
-                    digest = hashlib.sha256()
-                    with open(path, "rb") as f:
-                        for block in iter(lambda: f.read(1 << 20), b""):
-                            digest.update(block)
-                    _DIGESTS[key] = digest.hexdigest()[:16]
-                out[node] = _DIGESTS[key]
-
-    walk(run)
-    return out
-
-
 def diff_paths(a: Any, b: Any, prefix: str = "", limit: int = 10) -> list[str]:
     """Dotted paths where two JSON-like documents differ (at most ``limit``)."""
     out: list[str] = []

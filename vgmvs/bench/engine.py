@@ -27,8 +27,9 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
-from vgmvs.bench.config import BenchConfig, TrialSpec, diff_paths, fingerprint, input_digests, trial_fingerprint
+from vgmvs.bench.config import BenchConfig, TrialSpec, diff_paths, fingerprint, trial_fingerprint
 from vgmvs.config import ConfigError
+from vgmvs.resources import input_digests
 
 LOG_NAME = "trials.jsonl"
 STATE_NAME = "bench.json"

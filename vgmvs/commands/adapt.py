@@ -34,7 +34,6 @@ def cmd_adapt(args: argparse.Namespace) -> int:
     import numpy as np
 
     from vgmvs import se3
-    from vgmvs.bench.config import input_digests
     from vgmvs.config import resolve_component
     from vgmvs.dataset import SceneDataset
     from vgmvs.plugins import default_registry
@@ -61,9 +60,6 @@ def cmd_adapt(args: argparse.Namespace) -> int:
         else dataset.T_e_c
     provenance = {
         "estimator": {"type": est.entry.name, **est.config.model_dump(mode="json")},
-        # the content of the files the estimator reads (its checkpoint): a fine-tune resumes only with the same
-        # weights, not merely the same path (a checkpoint overwritten in place must not resume the old run)
-        "estimator_files": input_digests(est.config.model_dump(mode="json")),
         "adapter_config": {"type": ad.entry.name, **ad.config.model_dump(mode="json")},
         "command": " ".join(sys.argv),
         "config_file": str(path.resolve()),
