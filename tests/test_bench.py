@@ -249,6 +249,16 @@ def _describe(pid: int) -> str:
         return f"{pid}: gone ({exc})"
 
 
+def test_a_worker_started_after_its_bench_died_exits(tmp_path):
+    """A worker whose initializer runs after the bench is gone (its parent is not the pid it was given) ends at
+    once instead of waiting for work forever."""
+    code = ("import os; from vgmvs.bench.worker import init_worker; "
+            "init_worker(1, parent=os.getppid() + 1); print('still running')")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    # os._exit(1) from the initializer: no output and no traceback (an error would also give returncode 1)
+    assert proc.returncode == 1 and not proc.stdout and "Traceback" not in proc.stderr, proc.stdout + proc.stderr
+
+
 def test_killed_bench_resumes_to_the_same_results(tmp_path):
     """Kill the bench (two workers) after 3 trials, tear the log's last line, resume: same results.json."""
     doc = _bench_dict(trials=2)

@@ -159,7 +159,7 @@ def run_plan(todo: list[TrialSpec], out_dir: Path, *, workers: int = 1, reuse: s
         threads = max(1, (os.cpu_count() or 1) // workers)
         ctx = multiprocessing.get_context("spawn")
         pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=worker.init_worker,
-                                   initargs=(threads,))
+                                   initargs=(threads, os.getpid()))
         try:
             pending = {pool.submit(worker.run_spec, spec, str(out_dir), reuse) for spec in todo}
             while pending:

@@ -49,14 +49,20 @@ class _Cached:
 _CACHE: _Cached | None = None
 
 
-def init_worker(threads: int | None = None) -> None:
+def init_worker(threads: int | None = None, parent: int | None = None) -> None:
     """Pool initializer: share the cores between workers before torch / BLAS are imported, and end this
-    worker when the bench process is gone (killed: its workers would otherwise wait for work forever)."""
+    worker when the bench process (pid ``parent``) is gone (killed: its workers would otherwise wait for work
+    forever)."""
     if threads:
         for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
             os.environ.setdefault(var, str(threads))
-    parent = os.getppid()
     _die_with_parent()
+    # A worker spawned while the bench was being killed starts after its parent is gone: then getppid() is
+    # already the reaper's and the kernel's death signal was armed too late, so check the pid we were given.
+    if parent is None:
+        parent = os.getppid()
+    elif os.getppid() != parent:
+        os._exit(1)
 
     def watch_parent() -> None:  # the portable fallback (and for a parent that died before prctl)
         while True:
