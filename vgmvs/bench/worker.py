@@ -49,7 +49,7 @@ class _Cached:
 _CACHE: _Cached | None = None
 
 
-def init_worker(threads: int | None = None, parent: int | None = None) -> None:
+def init_worker(threads: int | None, parent: int) -> None:
     """Pool initializer: share the cores between workers before torch / BLAS are imported, and end this
     worker when the bench process (pid ``parent``) is gone (killed: its workers would otherwise wait for work
     forever)."""
@@ -57,14 +57,12 @@ def init_worker(threads: int | None = None, parent: int | None = None) -> None:
         for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
             os.environ.setdefault(var, str(threads))
     _die_with_parent()
-    # A worker spawned while the bench was being killed starts after its parent is gone: then getppid() is
-    # already the reaper's and the kernel's death signal was armed too late, so check the pid we were given.
-    if parent is None:
-        parent = os.getppid()
-    elif os.getppid() != parent:
+    # The bench passes its pid: a worker started while the bench was being killed reaches this point after its
+    # parent is gone, when getppid() is already the reaper's and the kernel's death signal was armed too late.
+    if os.getppid() != parent:
         os._exit(1)
 
-    def watch_parent() -> None:  # the portable fallback (and for a parent that died before prctl)
+    def watch_parent() -> None:  # the portable fallback for the kernel's death signal
         while True:
             time.sleep(0.5)
             if os.getppid() != parent:
