@@ -8,6 +8,9 @@
 #   p_ref_id: 0.1         the reference paired with itself: keeps the loop's fixed point at the goal (without it
 #                         the fine-tuned head predicted 0.5-2 mm at the identity pair)
 #   lr: 3.0e-5            a gentle head update (3e-4 moved the near-goal predictions further)
+#   lr_hand_eye: 1.0e-4   (2026-12-20; was 1e-3) at 1e-3 the learned hand–eye absorbed the head's far-pair error and
+#                         ended 26–49 mm from the true mount; at 1e-4 it ends 7–10 mm from it, and
+#                         40 large starts per scene converge as often or more (docs/adaptation.md)
 #   vgmvs adapt configs/adapt/finetune_vggt_omega_small_standin.yaml --dataset data/ram_insertion \
 #       --out artifacts/ram_insertion/standin/finetune.safetensors
 estimator:
@@ -21,7 +24,7 @@ adapter:
     batch_size: 32
     warmup_epochs: 4
     lr: 3.0e-5
-    lr_hand_eye: 1.0e-3
+    lr_hand_eye: 1.0e-4
     loss: relative
     relative_eps_mm: 1.0
     relative_eps_deg: 0.3
