@@ -5,8 +5,8 @@
 #     --out runs/standin_d2 --name dagger_k --shards 12 --starts-per-shard 10 --seed 301 --workers 2
 #   vgmvs pretrain scene-train configs/pretrain/vggt_omega_small_scenes_cables_depth.yaml --out runs/standin_d2 \
 #     --workers 2 --set "extra_views=[dagger_k]" --set "train.view_weights={dagger_k: 0.3}" --set train.time_budget_min=55
-# (D2 started from stage K, which was the shipped file then.) Stages D3 to D6 (D6: the shipped file since
-# 2026-12-20) added four more scene-dagger rounds (--seed 302, 303, then 305, 306 with --kind-probs 0.1 0.3 0.6),
+# (D2 started from stage K, which was the shipped file then.) Stages D3 to D7 (D7: the shipped file since
+# 2026-12-20) added five more scene-dagger rounds (--seed 302, 303, then 305, 306, 307 with --kind-probs 0.1 0.3 0.6),
 # each driven by the stage before, with short scene-train runs from it (the model card has the commands). train.init names the shipped file, so a rerun is
 # a further stage.
 # Why: the cable scenes are flat, weakly textured polygons; a tilt and the sideways move that keeps the target
