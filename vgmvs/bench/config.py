@@ -25,9 +25,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, model_validator
 
-from vgmvs.config import ConfigError, RunConfig, _format_validation_error, load_yaml, resolve_run_config
+from vgmvs.config import (
+    COMPONENT_SECTIONS,
+    ConfigError,
+    RunConfig,
+    _format_validation_error,
+    load_yaml,
+    resolve_run_config,
+)
 from vgmvs.plugins import Registry
 
 INIT_POSE = "Init. pose pert."
@@ -122,6 +129,9 @@ class BenchConfig(_Strict):
     # scene and robot: faster, exact only for robots whose reset forgets the past), "none" (rebuild everything)
     reuse: Literal["perception", "all", "none"] = "perception"
     guard: GuardSpec | None = None  # a second table with a premature-convergence guard (module docstring)
+    # the bench file's folder (set by load_bench_config): relative input paths in the trials' run configs resolve
+    # from it first, then the current directory, then the bundled data (vgmvs.resources), as in `vgmvs run`
+    _config_dir: Path | None = PrivateAttr(default=None)
 
     @model_validator(mode="after")
     def _check_names(self) -> BenchConfig:
@@ -167,7 +177,13 @@ def parse_bench_config(data: dict[str, Any], source: str = "<bench config>") -> 
 
 
 def load_bench_config(path: str | Path) -> BenchConfig:
-    return parse_bench_config(load_yaml(path), str(path))
+    """A bench config from a YAML file or a bundled config's name (``bench/table1``, ``vgmvs configs list``)."""
+    from vgmvs.resources import find_config
+
+    file = find_config(str(path))
+    bench = parse_bench_config(load_yaml(file), str(file))
+    bench._config_dir = file.resolve().parent
+    return bench
 
 
 @dataclass(frozen=True)
@@ -246,8 +262,11 @@ def plan_trials(bench: BenchConfig, registry: Registry, *, trials: int | None = 
     """Every trial of the bench, in table order; each cell's run config is validated against ``registry``.
 
     ``trials`` overrides every setting's trial count; ``tasks`` / ``settings`` / ``methods`` restrict the grid.
-    Raises ConfigError listing every problem (unknown component types, bad options, unknown filter names).
+    Raises ConfigError listing every problem (unknown component types, bad options, unknown filter names,
+    incomplete .safetensors files).
     """
+    from vgmvs.resources import check_input_files, resolve_config_paths
+
     problems = []
     for kind, only, known in (("task", tasks, set(bench.tasks)), ("setting", settings, set(bench.settings)),
                               ("method", methods, set(bench.methods))):
@@ -269,6 +288,14 @@ def plan_trials(bench: BenchConfig, registry: Registry, *, trials: int | None = 
                 variants.append((True, deep_merge(guarded, _substitute(guard.overrides.get(mname, {}), tname))))
             for is_guard, run_base in variants:
                 where = f"{source}: tasks.{tname} x methods.{mname}" + (" (guard)" if is_guard else "")
+                # after {task} is filled in: models/... and artifacts/... work from any folder and from a wheel;
+                # a broken .safetensors file is one error line here, not a traceback in a worker
+                run_base = resolve_config_paths(run_base, bench._config_dir, COMPONENT_SECTIONS)
+                try:
+                    check_input_files(run_base, where, COMPONENT_SECTIONS)
+                except ConfigError as exc:
+                    problems.append(str(exc))
+                    continue
                 try:
                     cfg = RunConfig.model_validate(run_base)
                 except ValidationError as err:

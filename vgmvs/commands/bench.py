@@ -17,7 +17,8 @@ def register(subparsers) -> None:
                               "processes; write results.json, table.md, table.csv, Fig.-3-style plots and README.md "
                               "into --out. Finished trials are logged as they end, so --resume continues an "
                               "interrupted bench.")
-    p.add_argument("config", help="bench config (YAML), e.g. configs/bench/table1.yaml")
+    p.add_argument("config", help="bench config: a YAML file, or a bundled config by name (e.g. bench/table1; "
+                   "`vgmvs configs list`)")
     p.add_argument("--trials", type=int, default=None, metavar="N",
                    help="trials per cell for every setting (default: each setting's own count, paper: 100 / 20)")
     p.add_argument("--workers", type=int, default=1, metavar="W",
