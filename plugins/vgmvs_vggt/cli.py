@@ -57,6 +57,13 @@ def inspect_checkpoint(path: str) -> dict:
     from .hub import local_checkpoint, published
 
     local = local_checkpoint(path)
+    if local.suffix == ".safetensors" and local.is_file():  # safetensors' own error on a broken file is a traceback
+        from vgmvs.config import ConfigError
+        from vgmvs.resources import safetensors_problem
+
+        why = safetensors_problem(local)
+        if why:
+            raise ConfigError(f"{local}: {why}; point it at a complete .safetensors file")
     sd = read_state_dict(local)
     variant = detect_variant(sd)
     preset, error = None, None
@@ -139,11 +146,12 @@ def _one_line_error(exc: Exception) -> int:
 
 
 def cmd_inspect(args: argparse.Namespace) -> int:
+    from .checkpoint import CheckpointError
     from .hub import HubError
 
     try:
         info = inspect_checkpoint(args.checkpoint)
-    except HubError as exc:
+    except (HubError, CheckpointError) as exc:  # CheckpointError: not a checkpoint (an unknown suffix, a non-dict)
         return _one_line_error(exc)
     print(json.dumps(info, indent=2) if args.json else "\n".join(summary_lines(info)))
     return 0
