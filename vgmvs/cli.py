@@ -177,7 +177,14 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, in the handler below, not as a traceback at exit
+        return code
+    except BrokenPipeError:
+        # the reader went away (`vgmvs configs list | head`): stop quietly, as other command-line tools do; stdout
+        # points at /dev/null so the interpreter's last flush cannot fail again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except ConfigError as exc:
         return user_error(exc)
     except (FileNotFoundError, FileExistsError, NotADirectoryError, IsADirectoryError) as exc:
