@@ -323,6 +323,27 @@ def test_live_and_file_together(tmp_path):
     finally:
         os.killpg(server.pid, signal.SIGTERM)
         server.wait(timeout=10)
+        left = _live_group_members(server.pid, wait_s=5.0)
+        for pid in left:  # leave nothing behind for the next test or the next suite, then fail
+            os.kill(pid, signal.SIGKILL)
+    assert not left, f"rerun viewer processes outlived the test: {left}"
+
+
+def _live_group_members(pgid: int, wait_s: float) -> list[int]:
+    """Processes (not zombies) still in process group ``pgid`` after up to ``wait_s`` seconds (Linux /proc)."""
+    deadline = time.time() + wait_s
+    while True:
+        left = []
+        for stat in Path("/proc").glob("[0-9]*/stat"):
+            try:
+                fields = stat.read_text().rsplit(")", 1)[1].split()  # after "pid (comm)": state ppid pgrp ...
+            except OSError:
+                continue  # ended while we looked
+            if int(fields[2]) == pgid and fields[0] != "Z":
+                left.append(int(stat.parent.name))
+        if not left or time.time() > deadline:
+            return left
+        time.sleep(0.1)
 
 
 def test_no_rerun_import_when_recording_is_off():
