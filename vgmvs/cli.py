@@ -53,6 +53,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     if getattr(args, "rerun_live", None):  # quoted: YAML would read 1:20 as a base-60 number
         overrides.append("record.rerun_live=true" if args.rerun_live is True
                          else f"record.rerun_live='{args.rerun_live}'")
+    if getattr(args, "dry_run", False):
+        overrides.append("safety.dry_run=true")
     cfg, path = load_run_config_arg(args.config, overrides)
     out = Path(args.out)
     if cfg.record.rerun and not Path(cfg.record.rerun).is_absolute():
@@ -60,13 +62,22 @@ def cmd_run(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
         cfg.record.rerun = str(out / cfg.record.rerun)
     parts = build_components(cfg, source=str(path))
+    echo = (lambda line: print(line, flush=True)) if cfg.safety.dry_run else None
     try:
-        result = run_trial(cfg, parts, make_observers(cfg, run_name=path.stem, T_e_c=parts.robot.T_e_c))
+        result = run_trial(cfg, parts, make_observers(cfg, run_name=path.stem, T_e_c=parts.robot.T_e_c), echo=echo)
+    except KeyboardInterrupt:  # outside the loop (which stops the arm itself and returns "interrupted")
+        parts.robot.stop()
+        print("interrupted: the robot was stopped; no result written", file=sys.stderr)
+        return 130
     finally:
         parts.close()
     write_result(result, cfg.model_dump(mode="json"), out, plot=cfg.record.plot)
     _print_result(result, out, cfg.record.rerun)
-    return 0
+    if cfg.safety.dry_run:
+        s = result.info["safety"]
+        print(f"dry run: {s['commands']} commands not sent, largest step {s['max_step_mm']:.2f} mm / "
+              f"{s['max_step_deg']:.2f} deg, ended by {result.reason}")
+    return 130 if result.reason == "interrupted" else 0
 
 
 def _fmt(value: float | None, unit: str) -> str:
@@ -79,6 +90,8 @@ def _print_result(result, out: Path, recording: str | None = None) -> None:
           f"{result.iterations} iterations, {result.sim_time_s:.2f} s simulated, {result.wall_time_s:.1f} s wall")
     print(f"terminal error: e_t = {_fmt(result.e_t_mm, 'mm')}, e_R = {_fmt(result.e_R_deg, 'deg')}")
     print(f"task: {verdict}")
+    if result.info.get("error"):  # the loop caught a crash and stopped the arm
+        print(f"error: {result.info['error']}")
     written = [out / "result.json", out / "steps.csv", out / "plot.png", recording]
     print("wrote " + ", ".join(str(p) for p in written if p is not None and Path(p).exists()))
 
@@ -131,6 +144,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rerun", default=None, metavar="PATH", help="write a rerun recording (.rrd)")
     p.add_argument("--rerun-live", nargs="?", const=True, default=None, metavar="HOST:PORT",
                    help="also stream to a running rerun viewer (default address 127.0.0.1:9876)")
+    p.add_argument("--dry-run", action="store_true",
+                   help="run the loop on live images and print each command it would send, without moving "
+                        "(safety.dry_run; docs/safety.md)")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("validate", help="check a run config without running it")

@@ -1,7 +1,7 @@
 """Run configs: YAML -> pydantic, ``--set a.b=c`` overrides, per-component validation.
 
 A run config has the sections ``scene``, ``robot``, ``estimator``, ``adapter`` (optional), ``controller``,
-``loop``, ``trial`` and ``record``. Component sections pick a registered component with ``type``; their other
+``loop``, ``trial``, ``record`` and ``safety``. Component sections pick a registered component with ``type``; their other
 fields are validated by that component's own config class (``extra="forbid"``), so a typo fails with its path.
 """
 
@@ -16,6 +16,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from vgmvs.plugins import Entry, Registry, RegistryError
+from vgmvs.safety import SafetyConfig
 
 COMPONENT_SECTIONS = ("scene", "robot", "estimator", "adapter", "controller")
 
@@ -85,6 +86,7 @@ class RunConfig(Strict):
     loop: LoopConfig = LoopConfig()
     trial: TrialConfig = TrialConfig()
     record: RecordConfig = RecordConfig()
+    safety: SafetyConfig = SafetyConfig()  # hard limits, stops and dry run (vgmvs/safety.py, docs/safety.md)
 
 
 @dataclass

@@ -130,6 +130,11 @@ class Robot(abc.ABC):
         """Ground-truth camera pose, when the robot can know it (simulation)."""
         return None
 
+    def stop(self) -> None:  # noqa: B027 - optional hook, default does nothing
+        """Halt the arm now and hold the current pose (hardware: the vendor's stop). Called on every abnormal end
+        of a trial (a safety violation, an exception, Ctrl-C); must not raise when already stopped. Default:
+        nothing, right for a simulator that moves only inside ``advance()``."""
+
     def close(self) -> None:  # noqa: B027 - optional hook
         """Disconnect."""
 
@@ -145,6 +150,10 @@ class Scene(abc.ABC):
     @abc.abstractmethod
     def target_ee_pose(self) -> np.ndarray:
         """T_w_e0: the TCP pose at which the reference image is taken."""
+
+    def reference_frame(self) -> Frame | None:
+        """A stored reference image (a taught target), or None to capture one at the target pose (default)."""
+        return None
 
     def look_at_point(self) -> np.ndarray:
         """World point the camera looks at from the target pose (used to sample start poses)."""

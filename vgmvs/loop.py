@@ -3,22 +3,26 @@
 Stopping rule: the paper's (converged at the first tick whose increment is below tau_t / tau_R) by default;
 ``LoopConfig.converge_ticks`` and the confidence gates make it a premature-convergence guard (docs/loop.md).
 
-Failures are data: an estimator that cannot estimate, a command the robot refuses, a collision or the
-timeout end the trial with a reason instead of raising.
+Failures are data: an estimator that cannot estimate, a command the robot refuses, a collision, a safety
+violation (vgmvs/safety.py), a crash, Ctrl-C or the timeout end the trial with a reason instead of raising, and
+every end but convergence stops the arm.
 """
 
 from __future__ import annotations
 
 import math
 import time
+import traceback
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
 from vgmvs import se3
 from vgmvs.config import ConfigError, LoopConfig
 from vgmvs.interfaces import Controller, Estimator, MetricAdapter, Robot, RunObserver
-from vgmvs.types import EstimationError, RelativePose, RobotError, RunResult, StepRecord
+from vgmvs.safety import SafetyViolation
+from vgmvs.types import EstimationError, FrameError, RelativePose, RobotError, RunResult, StepRecord
 
 
 def pose_error(T_w_e: np.ndarray, T_w_e0: np.ndarray) -> tuple[float, float]:
@@ -74,11 +78,17 @@ def servo(
     adapter: MetricAdapter | None = None,
     T_w_e0_true: Callable[[], np.ndarray | None] | np.ndarray | None = None,
     observers: Sequence[RunObserver] = (),
+    info: dict[str, Any] | None = None,
 ) -> tuple[str, list[StepRecord]]:
     """Run ticks until convergence or a failure; return (reason, records).
 
     The reference must already be set on the estimator. ``T_w_e0_true`` gives the ground-truth target (a
     callable for targets that move during the trial), used only to fill the records' errors.
+
+    Every end other than "converged" stops the arm (``robot.stop()``) first. A missing camera frame
+    (FrameError) is a failed tick. A RobotError ends the trial with its reason (a safety violation with its
+    one-line ``describe()``), Ctrl-C with "interrupted", any other exception with "error" (its message and
+    traceback go to ``info["error"]`` / ``info["traceback"]``); a ConfigError is re-raised after the stop.
     """
     dt = 1.0 / loop.rate_hz
     max_t = loop.tau_t_mm / 1000.0
@@ -86,6 +96,7 @@ def servo(
     clamp_t = loop.max_step_t_mm / 1000.0
     clamp_R = math.radians(loop.max_step_R_deg)
     truth = T_w_e0_true if callable(T_w_e0_true) else (lambda: T_w_e0_true)
+    info = {} if info is None else info
     records: list[StepRecord] = []
     t_start = robot.time()
     failures = 0
@@ -93,67 +104,102 @@ def servo(
     k = 0
     while True:
         tick_start = time.perf_counter()
-        t_sim = robot.time() - t_start
-        if t_sim >= loop.timeout_s - 1e-9:  # tolerance: the clock is a sum of float dt
-            return "timeout", records
-        frame = robot.capture()
-        T_w_e = robot.ee_pose()
-        target = truth()
-        e_t, e_R = pose_error(T_w_e, target) if target is not None else (None, None)
-        record = StepRecord(k=k, t_sim=t_sim, T_w_e=T_w_e, ok=False, e_t_mm=e_t, e_R_deg=e_R)
-        estimate = None
-        est_start = time.perf_counter()
+        record = frame = estimate = None
         try:
-            estimate = estimator.estimate(frame)
-            if not _is_finite_estimate(estimate):
-                raise EstimationError("estimate contains NaN or inf", reason="nan_estimate")
-            if adapter is not None and isinstance(estimate, RelativePose):
-                estimate = adapter.apply(estimate)
-            T_e_e0 = controller.increment(estimate)
-            if not np.all(np.isfinite(T_e_e0)):
-                raise EstimationError("controller produced a non-finite increment", reason="nan_estimate")
-        except EstimationError as exc:
-            failures += 1
-            record.failure = exc.reason
-            record.estimate_ms = (time.perf_counter() - est_start) * 1000.0
-        else:
-            failures = 0
-            record.ok = True
-            record.T_e_e0 = T_e_e0
-            record.estimate_ms = (time.perf_counter() - est_start) * 1000.0
-            n = getattr(estimate, "s", None)
-            record.n_features = None if n is None else int(len(n))
-            info = getattr(estimate, "info", None) or {}
-            for key in ("sym_dt", "sym_dR_deg", "confidence"):
-                if key in info:
-                    setattr(record, key, float(info[key]))
+            t_sim = robot.time() - t_start
+            if t_sim >= loop.timeout_s - 1e-9:  # tolerance: the clock is a sum of float dt
+                _stop(robot, info)
+                return "timeout", records
+            try:
+                frame = robot.capture()
+            except FrameError as exc:  # no image this tick: nothing to estimate, nothing to command
+                frame_failure = exc.reason
+            T_w_e = robot.ee_pose()
+            target = truth()
+            e_t, e_R = pose_error(T_w_e, target) if target is not None else (None, None)
+            record = StepRecord(k=k, t_sim=t_sim, T_w_e=T_w_e, ok=False, e_t_mm=e_t, e_R_deg=e_R)
+            est_start = time.perf_counter()
+            if frame is None:
+                failures += 1
+                record.failure = frame_failure
+            else:
+                try:
+                    estimate = estimator.estimate(frame)
+                    if not _is_finite_estimate(estimate):
+                        raise EstimationError("estimate contains NaN or inf", reason="nan_estimate")
+                    if adapter is not None and isinstance(estimate, RelativePose):
+                        estimate = adapter.apply(estimate)
+                    T_e_e0 = controller.increment(estimate)
+                    if not np.all(np.isfinite(T_e_e0)):
+                        raise EstimationError("controller produced a non-finite increment", reason="nan_estimate")
+                except EstimationError as exc:
+                    failures += 1
+                    record.failure = exc.reason
+                    record.estimate_ms = (time.perf_counter() - est_start) * 1000.0
+                else:
+                    failures = 0
+                    record.ok = True
+                    record.T_e_e0 = T_e_e0
+                    record.estimate_ms = (time.perf_counter() - est_start) * 1000.0
+                    n = getattr(estimate, "s", None)
+                    record.n_features = None if n is None else int(len(n))
+                    est_info = getattr(estimate, "info", None) or {}
+                    for key in ("sym_dt", "sym_dR_deg", "confidence"):
+                        if key in est_info:
+                            setattr(record, key, float(est_info[key]))
 
-        below = record.ok and se3.translation_norm(T_e_e0) < max_t and se3.angle(T_e_e0) < max_R
-        counts = record.ok and guard_passes(loop, estimate)  # checked on every estimate: a missing key fails fast
-        streak = streak + 1 if below and counts else 0
-        if streak >= loop.converge_ticks:
-            record.tick_ms = (time.perf_counter() - tick_start) * 1000.0
-            records.append(record)
-            _notify(observers, record, frame, estimate)
-            return "converged", records
+            below = record.ok and se3.translation_norm(T_e_e0) < max_t and se3.angle(T_e_e0) < max_R
+            counts = record.ok and guard_passes(loop, estimate)  # checked on every estimate: a missing key fails fast
+            streak = streak + 1 if below and counts else 0
+            if streak >= loop.converge_ticks:
+                _finish(record, tick_start, records, observers, frame, estimate)
+                return "converged", records
 
-        reason = None
-        try:
             if record.ok:
                 record.T_e_e0_cmd = clamp_increment(T_e_e0, clamp_t, clamp_R)
                 record.T_w_e_cmd = T_w_e @ record.T_e_e0_cmd  # eq:command
                 robot.command(record.T_w_e_cmd)
             robot.advance(dt)
-        except RobotError as exc:
-            reason = exc.reason
-        record.tick_ms = (time.perf_counter() - tick_start) * 1000.0
-        records.append(record)
-        _notify(observers, record, frame, estimate)
-        if reason is not None:
-            return reason, records
+        except RobotError as exc:  # a refusal, a vendor error state or a safety violation: the trial's reason
+            _finish(record, tick_start, records, observers, frame, estimate)
+            _stop(robot, info)
+            return (exc.describe() if isinstance(exc, SafetyViolation) else exc.reason), records
+        except KeyboardInterrupt:
+            _finish(record, tick_start, records, observers, frame, estimate)
+            _stop(robot, info)
+            return "interrupted", records
+        except ConfigError:
+            _stop(robot, info)
+            raise
+        except Exception as exc:  # estimator, adapter, controller or robot crashed: stop first, report as data
+            _finish(record, tick_start, records, observers, frame, estimate)
+            _stop(robot, info)
+            info["error"] = f"{type(exc).__name__}: {exc}"
+            info["traceback"] = traceback.format_exc(limit=8)
+            return "error", records
+        _finish(record, tick_start, records, observers, frame, estimate)
         if failures >= loop.max_consecutive_failures:
+            _stop(robot, info)
             return "estimator_failed", records
         k += 1
+
+
+def _finish(record: StepRecord | None, tick_start: float, records: list[StepRecord],
+            observers: Sequence[RunObserver], frame, estimate) -> None:
+    """Close the tick's record (when the tick got that far) and hand it to the observers."""
+    if record is None:
+        return
+    record.tick_ms = (time.perf_counter() - tick_start) * 1000.0
+    records.append(record)
+    _notify(observers, record, frame, estimate)
+
+
+def _stop(robot: Robot, info: dict[str, Any]) -> None:
+    """robot.stop(); a stop that fails is noted in ``info`` rather than hiding why the trial ended."""
+    try:
+        robot.stop()
+    except Exception as exc:  # noqa: BLE001
+        info["stop_error"] = f"{type(exc).__name__}: {exc}"
 
 
 def _notify(observers: Sequence[RunObserver], record: StepRecord, frame, estimate) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -13,6 +14,7 @@ from vgmvs.interfaces import Controller, Estimator, MetricAdapter, Robot, RunObs
 from vgmvs.loop import result_from_records, servo
 from vgmvs.perturbation import sample_start_ee
 from vgmvs.plugins import Registry, default_registry
+from vgmvs.safety import SafeRobot, SafetyViolation, check_loop_limits
 from vgmvs.types import Frame, RunResult
 
 
@@ -59,30 +61,45 @@ def make_observers(cfg: RunConfig, run_name: str = "vgmvs run", *,
 
 
 def capture_reference(parts: Components) -> tuple[Frame, np.ndarray]:
-    """Put the robot at the scene's target, capture the reference image, hand it to the estimator."""
+    """Put the robot at the scene's target, capture the reference image, hand it to the estimator. A scene with a
+    stored reference (a taught target) hands over that one instead, and the robot does not move."""
     T_w_e0 = parts.scene.target_ee_pose()
-    parts.robot.reset(T_w_e0)
-    reference = parts.robot.capture()
+    reference = parts.scene.reference_frame()
+    if reference is None:
+        parts.robot.reset(T_w_e0)
+        reference = parts.robot.capture()
     parts.estimator.set_reference(reference)
     return reference, T_w_e0
 
 
 def run_trial(cfg: RunConfig, parts: Components, observers: list[RunObserver] | None = None,
-              reference: tuple[Frame, np.ndarray] | None = None) -> RunResult:
-    """Reference, disturbance, start pose, closed loop, task motion. ``reference`` reuses a captured one."""
+              reference: tuple[Frame, np.ndarray] | None = None,
+              echo: Callable[[str], None] | None = None) -> RunResult:
+    """Reference, disturbance, start pose, closed loop, task motion. ``reference`` reuses a captured one.
+
+    From the start pose on, the robot runs behind the safety layer (``cfg.safety``, vgmvs/safety.py); ``echo``
+    gets its dry-run lines. A dry run does no task motion."""
     observers = observers or []
     wall_start = time.perf_counter()
+    check_loop_limits(cfg.safety, cfg.loop)
     frame0, T_w_e0 = reference or capture_reference(parts)
     if reference is not None:
         parts.estimator.set_reference(frame0)
     for obs in observers:
         obs.on_reference(frame0, T_w_e0)
+    robot = SafeRobot(parts.robot, cfg.safety, T_w_e0, echo=echo)
     rng = np.random.default_rng(cfg.trial.seed)
     parts.scene.apply_disturbance(cfg.trial.setting, rng)
     look_at = parts.scene.look_at_point()
-    T_w_e_start = sample_start_ee(T_w_e0, parts.robot.T_e_c, look_at, cfg.trial.perturbation, rng,
-                                  feasible=lambda T: parts.robot.check_start(T, look_at))
-    parts.robot.reset(T_w_e_start)
+    T_w_e_start = sample_start_ee(T_w_e0, robot.T_e_c, look_at, cfg.trial.perturbation, rng,
+                                  feasible=lambda T: robot.check_start(T, look_at))
+    loop_info: dict[str, Any] = {}
+    try:
+        robot.reset(T_w_e_start)
+    except SafetyViolation as exc:  # the start itself is outside the limits: no loop
+        reason, records = exc.describe(), []
+    else:
+        reason, records = None, None
 
     learned = parts.adapter.T_e_c if parts.adapter is not None else None
     T_e_c = learned if learned is not None else parts.robot.T_e_c
@@ -94,24 +111,49 @@ def run_trial(cfg: RunConfig, parts: Components, observers: list[RunObserver] | 
         moved = parts.scene.target_moved()
         return T_w_e0 if moved is None else moved
 
-    t0 = parts.robot.time()
-    reason, records = servo(parts.robot, parts.estimator, controller, cfg.loop, adapter=parts.adapter,
-                            T_w_e0_true=truth, observers=observers)
+    t0 = robot.time()
+    if reason is None:
+        reason, records = servo(robot, parts.estimator, controller, cfg.loop, adapter=parts.adapter,
+                                T_w_e0_true=truth, observers=observers, info=loop_info)
     if cfg.loop.settle_s > 0 and reason == "converged":
-        parts.robot.advance(cfg.loop.settle_s)
-    T_w_e_final = parts.robot.ee_pose()
-    sim_time = parts.robot.time() - t0
-    success = parts.scene.run_task(parts.robot, T_w_e_final) if reason == "converged" else (
-        False if _has_task(parts.scene) else None)
+        reason = _guarded(robot, lambda: robot.advance(cfg.loop.settle_s)) or reason
+    T_w_e_final = robot.ee_pose()
+    sim_time = robot.time() - t0
+    success = False if _has_task(parts.scene) else None
+    if reason == "converged" and cfg.safety.dry_run:
+        success = None  # a dry run never moves, so no task motion either
+    elif reason == "converged":
+        outcome: list[bool | None] = []
+        _guarded(robot, lambda: outcome.append(parts.scene.run_task(robot, T_w_e_final)))
+        success = outcome[0] if outcome else False
+        if robot.violation is not None:  # the task motion broke a limit (a task may catch the RobotError itself)
+            reason, success = robot.violation, False
     result = result_from_records(reason, records, T_w_e_final=T_w_e_final, T_w_e0=truth(), success=success,
                                  wall_time_s=time.perf_counter() - wall_start, sim_time_s=sim_time)
     result.info["start_e_t_mm"] = records[0].e_t_mm if records else None
     result.info["start_e_R_deg"] = records[0].e_R_deg if records else None
+    result.info.update(loop_info)
+    result.info["safety"] = {"dry_run": cfg.safety.dry_run, **robot.stats}
     for obs in observers:
         obs.on_end(result)
     return result
 
 
+def _guarded(robot: Robot, motion: Callable[[], Any]) -> str | None:
+    """Run a motion after the loop (settling, the task); a safety violation there stops the arm and is returned
+    as the trial's reason (None when it went through). Other refusals are the task's business."""
+    try:
+        motion()
+    except SafetyViolation as exc:
+        return exc.describe()
+    except KeyboardInterrupt:
+        robot.stop()
+        return "interrupted"
+    return None
+
+
 def _has_task(scene: Scene) -> bool:
-    """Whether the scene overrides run_task (then a non-converged trial counts as a failed task)."""
-    return type(scene).run_task is not Scene.run_task
+    """Whether the scene has a task motion (then a non-converged trial counts as a failed task): its ``has_task``
+    when it says, else whether it overrides run_task."""
+    has_task = getattr(scene, "has_task", None)
+    return bool(has_task) if has_task is not None else type(scene).run_task is not Scene.run_task

@@ -36,6 +36,15 @@ class RobotError(RuntimeError):
         return text if text.startswith(f"{self.reason}:") or text == self.reason else f"{self.reason}: {text}"
 
 
+class FrameError(RuntimeError):
+    """No usable camera frame for this tick (none arrived in time, or a stale one). Cameras raise it from
+    ``capture()``; the loop skips the tick and the safety layer stops the trial after a few in a row."""
+
+    def __init__(self, message: str, reason: str = "frame_missing") -> None:
+        super().__init__(message)
+        self.reason = reason
+
+
 # Why a run ended. "converged" is the only success; the others are non-convergence as data.
 REASONS = ("converged", "timeout", "estimator_failed", "unreachable", "collision", "workspace", "joint_limit")
 

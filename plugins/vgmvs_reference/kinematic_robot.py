@@ -63,6 +63,10 @@ class KinematicRobot(Robot):
         # round-off in its rotation grow tick after tick (se3.inv assumes an orthonormal rotation)
         self._goal = se3.make(se3.rotvec_to_matrix(se3.matrix_to_rotvec(T_w_e_goal[:3, :3])), T_w_e_goal[:3, 3])
 
+    def stop(self) -> None:
+        """Hold the current pose: the latest goal is dropped."""
+        self._goal = self._T_w_e.copy()
+
     def advance(self, dt: float) -> None:
         T_e_goal = se3.inv(self._T_w_e) @ self._goal
         dist = se3.translation_norm(T_e_goal)
