@@ -95,11 +95,21 @@ def cmd_eval(args) -> int:
 def _stand_in_data(cfg, data_dir: Path, workers: int) -> dict:
     from vgmvs_pretrain.scene_data import generate
 
-    train = generate(cfg.data, data_dir / "train", workers)
+    report = {}
+    if cfg.references is None or cfg.train.p_canonical > 0:  # else the tasks' own references are not trained on
+        report["train"] = generate(cfg.data, data_dir / "train", workers)
     val_cfg = cfg.data.model_copy(update={"seed": cfg.data.seed + VAL_SEED_OFFSET,
                                           "shards_per_task": cfg.val_shards_per_task})
-    val = generate(val_cfg, data_dir / "val", workers)
-    report = {"train": train, "val": val}
+    report["val"] = generate(val_cfg, data_dir / "val", workers)
+    if cfg.references is not None:
+        from vgmvs_pretrain import reference_data
+
+        refs, hw = cfg.references, tuple(cfg.data.model_hw)
+        report["references"] = reference_data.generate(refs, cfg.data.tasks, hw, data_dir / "references",
+                                                       refs.shards_per_task, refs.seed, workers)
+        report["val_references"] = reference_data.generate(refs, cfg.data.tasks, hw, data_dir / "val_references",
+                                                           refs.val_shards_per_task, refs.seed + VAL_SEED_OFFSET,
+                                                           workers)
     for name, extra in cfg.extra_data.items():  # same tasks as the main set, their own sampler settings
         report[name] = generate(extra.model_copy(update={"tasks": cfg.data.tasks}), data_dir / name, workers)
     return report

@@ -98,6 +98,38 @@ class SceneDataConfig(_Strict):
     store_depth: bool = False  # also store each view's depth (float16, metres) for train.depth_weight
 
 
+class ReferenceSpread(_Strict):
+    """How far a drawn reference is from the task's own (``references.py``): the targets a user could teach in
+    the task's workspace. Offsets are in the target TCP frame (x, y across the approach axis z)."""
+
+    along_mm: float = Field(45.0, ge=0)  # the target moved along the TCP x axis (the slot, the holder), uniform ±
+    across_mm: float = Field(25.0, ge=0)  # and along its y axis, uniform ±
+    p_other_part: float = Field(0.25, ge=0, le=1)  # look at another body of the scene (a second slot, a port)
+    other_part_max_m: float = Field(0.15, gt=0)  # bodies farther than this from the task's look-at are not drawn
+    standoff: tuple[float, float] = (0.5, 2.0)  # camera distance to the look-at point, x the task's, log-uniform
+    yaw_deg: float = Field(180.0, ge=0, le=180)  # turn about the approach axis through the look-at point, uniform ±
+    tilt_deg: float = Field(15.0, ge=0, le=60)  # tilt about an axis across it, uniform in [0, tilt_deg]
+
+
+class ReferenceSetConfig(_Strict):
+    """Many references per task: shard k is one reference drawn over the task's workspace (``spread``) and a
+    cluster of ``views_per_reference`` views around it, drawn by the ``views`` sampler relative to that reference,
+    each view with its depth (``reference_data.py``). Held-out references: the same draw with seed + 1_000_003."""
+
+    seed: int = 10
+    shards_per_task: int = Field(96, ge=1)  # training references per task
+    val_shards_per_task: int = Field(8, ge=1)  # held-out references per task (never trained on)
+    views_per_reference: int = Field(40, ge=2)
+    spread: ReferenceSpread = ReferenceSpread()
+    views: SceneDataConfig = SceneDataConfig(p_approach=0.3, p_orbit=0.3)  # only the sampler fields are used
+    # the moved target: in this share of the shards every view sees the dynamic body displaced (the camera moved
+    # with it, so the label relative to the object is unchanged and only the rest of the scene shifts).
+    # The draw is this project's own (uniform magnitude, any direction, uniform yaw), not the bench's
+    p_moved: float = Field(0.25, ge=0, le=1)
+    moved_mm: tuple[float, float] = (0.0, 70.0)
+    moved_yaw_deg: float = Field(10.0, ge=0)
+
+
 class StandInTrainConfig(_Strict):
     """Training of the task-scene stand-in (``scene_train.py``): all parameters, relative point loss."""
 
@@ -127,6 +159,11 @@ class StandInTrainConfig(_Strict):
     # share of the view draws given to a named view set (of extra_data / extra_views), e.g. {dagger: 0.3}: the
     # rest go uniformly to the other views. Empty: every view equally likely, whatever set it came from
     view_weights: dict[str, float] = {}
+    # with ``references`` (config): the share of the draws that go to the task's own reference views
+    # (data.tasks; 0: they are neither rendered nor trained on, only their held-out views are evaluated) and,
+    # of the reference-set draws, the share that pairs two views of one cluster (the first as the reference)
+    p_canonical: float = Field(0.0, ge=0, le=1)
+    p_view_pair: float = Field(0.25, ge=0, le=1)
     checkpoint_minutes: float = Field(3.0, gt=0)
     eval_minutes: float = Field(6.0, gt=0)
     eval_views: int = Field(1000, ge=1)
@@ -143,6 +180,8 @@ class StandInConfig(_Strict):
     # on-loop view sets (dagger.py), made by `vgmvs pretrain scene-dagger` into data/<name>/<task>/ and added
     # to the training views as they are (they depend on the model that drove the loop, so nothing renders them here)
     extra_views: list[str] = []
+    # many references per task (None: every view pairs with the task's own reference, as before)
+    references: ReferenceSetConfig | None = None
     train: StandInTrainConfig = StandInTrainConfig()
 
     @model_validator(mode="after")

@@ -79,6 +79,8 @@ class PybulletScene(Scene):
         self._moved = False
         self._textures: dict[str, int] = {}
         self.held_ids: dict[str, int] = {}
+        self.contact_tool = None  # contact.ContactTool when the scene has a contact section
+        self.last_task_info: dict = {}  # contact scenes: what the last task did (reason, forces, errors)
         self._all_bodies = list(self.spec.bodies)
         for sc in self.spec.scatter:
             self._all_bodies += scatter_bodies(sc)
@@ -96,7 +98,9 @@ class PybulletScene(Scene):
 
         from vgmvs_pybullet.textures import texture_file
 
-        h = hashlib.sha1(json.dumps(self.spec.model_dump(mode="json"), sort_keys=True).encode())
+        # a scene without a contact section hashes as it did before the section existed
+        dump = self.spec.model_dump(mode="json", exclude={"contact"} if self.spec.contact is None else None)
+        h = hashlib.sha1(json.dumps(dump, sort_keys=True).encode())
         for b in [*self._all_bodies, *self.spec.held]:
             if b.mesh:
                 h.update((self.base_dir / b.mesh).read_bytes())
@@ -128,11 +132,20 @@ class PybulletScene(Scene):
             self.ids[b.name] = self._create(b, T)
             self._T_w[b.name] = T
             robot.body_labels[self.ids[b.name]] = b.name
+        contact = self.spec.contact
         for h in self.spec.held:
+            if contact is not None and h.name == contact.part:
+                continue  # a dynamic body, made below
             bid = self._create(h, robot.ee_pose() @ h.matrix())
             self.held_ids[h.name] = bid
             robot.body_labels[bid] = h.name
             robot.attach(bid, h.matrix())
+        if contact is not None:
+            from vgmvs_pybullet.contact import ContactTool
+
+            part = next(h for h in self.spec.held if h.name == contact.part)
+            self.contact_tool = ContactTool(robot, contact, part, list(self.ids.values()), list(self.held_ids.values()))
+            self.held_ids[part.name] = self.contact_tool.body
         if self._object_root() is not None:
             robot.target_pose_fn = lambda: self._T_w[self._object_root()].copy()
 
@@ -243,9 +256,14 @@ class PybulletScene(Scene):
                 self._robot.body_labels[bid] = b.name
                 self._occluder_ids.append(bid)
             return
-        D = self.dynamic_motion(rng if self.config.dynamic_seeded else None)
+        self.move_dynamic_group(self.dynamic_motion(rng if self.config.dynamic_seeded else None))
+
+    def move_dynamic_group(self, D: np.ndarray) -> None:
+        """Place the dynamic body and its children at ``D @`` their nominal poses (``restore`` undoes it)."""
+        if self.spec.dynamic is None:
+            raise ValueError(f"scene {self.spec.name!r} has no dynamic body to move")
         for name in self.group(self.spec.dynamic.body):
-            self._place(name, D @ self._T_w[name])
+            self._place(name, D @ self._T_nominal[name])
         self._moved = True
 
     def dynamic_motion(self, rng: np.random.Generator | None) -> np.ndarray:
@@ -265,7 +283,15 @@ class PybulletScene(Scene):
 
     def run_task(self, robot: Robot, T_w_e_start: np.ndarray) -> bool:
         truth = self.target_moved()
-        return run_linear_task(robot, self.target_ee_pose() if truth is None else truth, self.spec.task)
+        T_w_e0 = self.target_ee_pose() if truth is None else truth
+        mode = self.config.task_mode
+        if self.contact_tool is not None:  # the part's own pose decides (contact.py)
+            ok, self.last_task_info = self.contact_tool.run_task(T_w_e0, self.spec.task, mode or self.spec.contact.mode)
+            return ok
+        if mode == "force_guided":
+            raise ValueError(f"scene {self.spec.name!r} has no contact section, so no force-guided task; use a "
+                             "contact scene (scenes/*_contact.yaml) or leave scene.task_mode unset")
+        return run_linear_task(robot, T_w_e0, self.spec.task)
 
     # ----- inspection (tests, docs) -----
     def target_pixels(self, robot) -> int:
