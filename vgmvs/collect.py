@@ -43,7 +43,7 @@ from vgmvs.config import ComponentSection, ConfigError, _format_validation_error
 __all__ = [
     "SpiralConfig", "CaptureConfig", "CollectRecordConfig", "CollectConfig", "load_collect_config",
     "parse_collect_config", "ConicalSpiral", "approach_axis", "interpolate_pose", "StateBuffer",
-    "CollectObserver", "RerunCollectRecorder", "CollectSummary", "collect", "REPRODUCIBILITY_EXCLUDED",
+    "CollectObserver", "RerunCollectRecorder", "CollectSummary", "collect", "collect_on", "REPRODUCIBILITY_EXCLUDED",
 ]
 
 
@@ -536,6 +536,23 @@ def collect(cfg: CollectConfig, out: str | Path, *, registry: Any = None, source
                           {"scene": cfg.scene.type, "robot": cfg.robot.type, **(extra_meta or {})}).run()
     finally:
         robot.close()
+        for obs in observers:
+            obs.close()
+
+
+def collect_on(cfg: CollectConfig, robot: Any, scene: Any, out: str | Path, *,
+               observers: Sequence[CollectObserver] | None = None,
+               extra_meta: dict[str, Any] | None = None) -> CollectSummary:
+    """``collect`` with a robot and scene that are already built and stay open (``vgmvs teach --collect`` records
+    the spiral with the arm it was just taught on); the caller closes them."""
+    wall_start = time.perf_counter()
+    out = Path(out)
+    n_done = _check_resumable(out, cfg)
+    observers = list(observers or [])
+    try:
+        return _Collector(cfg, robot, scene, out, n_done, cfg.n_planned(), observers, wall_start,
+                          {"scene": cfg.scene.type, "robot": cfg.robot.type, **(extra_meta or {})}).run()
+    finally:
         for obs in observers:
             obs.close()
 
