@@ -109,13 +109,18 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_plugins(args: argparse.Namespace) -> int:
+    from vgmvs.extras import extra_of
     from vgmvs.plugins import KINDS, default_registry
+
+    def extra(cls: type) -> dict | None:  # a component that needs an optional extra (hardware SDKs)
+        x = extra_of(cls)
+        return None if x is None else {"name": x.name, "installed": x.installed(), "pip": x.pip}
 
     registry = default_registry()
     doc = {
         "components": {
             kind: [{"name": e.name, "plugin": e.plugin, "distribution": e.distribution,
-                    "class": f"{e.cls.__module__}.{e.cls.__qualname__}"}
+                    "class": f"{e.cls.__module__}.{e.cls.__qualname__}", "extra": extra(e.cls)}
                    for e in sorted(registry.entries[kind].values(), key=lambda e: e.name)]
             for kind in KINDS
         },
@@ -128,7 +133,10 @@ def cmd_plugins(args: argparse.Namespace) -> int:
     for kind in KINDS:
         print(f"{kind}s:")
         for item in doc["components"][kind]:
-            print(f"  {item['name']:20s} {item['plugin']} ({item['distribution']})")
+            x = item["extra"]
+            needs = "" if x is None else (f"  [vgmvs[{x['name']}] installed]" if x["installed"]
+                                          else f"  [vgmvs[{x['name']}] not installed: {x['pip']}]")
+            print(f"  {item['name']:20s} {item['plugin']} ({item['distribution']}){needs}")
     for item in doc["failed"]:
         print(f"failed to load plugin {item['plugin']}: {item['error']}")
     return 0

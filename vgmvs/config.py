@@ -10,10 +10,10 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError
 
 from vgmvs.plugins import Entry, Registry, RegistryError
 from vgmvs.safety import SafetyConfig
@@ -37,6 +37,32 @@ class ComponentSection(BaseModel):
 
     def options(self) -> dict[str, Any]:
         return dict(self.model_extra or {})
+
+
+class NestedComponent(ComponentSection):
+    """A component section inside another component's config, e.g. ``robot.camera: {type: realsense, ...}``.
+
+    A component config class declares a field of a subclass (``CameraSection``); ``resolve_component`` validates
+    it together with its parent and keeps the result, and the parent component calls ``build()``.
+    """
+
+    kind: ClassVar[str]
+    _resolved: ResolvedComponent | None = PrivateAttr(None)
+
+    def build(self) -> Any:
+        """The component, built from the options validated with the run config (else from the default
+        registry, for a config class used on its own)."""
+        if self._resolved is None:
+            from vgmvs.plugins import default_registry
+
+            self._resolved = resolve_component(self.kind, self, default_registry(), "<config>", prefix=self.kind)
+        return self._resolved.entry.cls(self._resolved.config)
+
+
+class CameraSection(NestedComponent):
+    """``camera: {type: NAME, ...}`` inside a robot section: a registered Camera (``registry.add_camera``)."""
+
+    kind: ClassVar[str] = "camera"
 
 
 class LoopConfig(Strict):
@@ -177,6 +203,10 @@ def resolve_component(kind: str, section: ComponentSection, registry: Registry, 
         config = entry.config_cls.model_validate(section.options())
     except ValidationError as err:
         raise ConfigError(format_validation_error(source, prefix, err)) from None
+    for name in type(config).model_fields:  # nested components (robot.camera) are checked with their parent
+        value = getattr(config, name)
+        if isinstance(value, NestedComponent):
+            value._resolved = resolve_component(value.kind, value, registry, source, f"{prefix}.{name}")
     return ResolvedComponent(entry, config)
 
 

@@ -25,7 +25,8 @@ def vgmvs_register(registry: Registry) -> None:
     """Add components by name with their pydantic config classes.
 
     Call ``registry.add_estimator(name, cls, config_cls)``; likewise ``add_adapter``, ``add_controller``,
-    ``add_robot`` and ``add_scene``. Names must be unique across all plugins.
+    ``add_robot``, ``add_camera`` (a camera a robot section nests: ``robot.camera.type``) and ``add_scene``.
+    Names must be unique across all plugins.
     """
 
 

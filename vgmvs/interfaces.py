@@ -1,4 +1,7 @@
-"""The five component kinds a servo run is made of. Plugins subclass these.
+"""The component kinds a servo run is made of. Plugins subclass these.
+
+A camera is a component of its own, nested in a robot section (``robot: {type: franka, camera: {type:
+realsense}}``) so that any arm composes with any camera; simulated robots render their own images.
 
 Every component is built from its validated pydantic config: ``Cls(config)``; controllers also receive the
 hand–eye transform and the control period: ``Cls(config, T_e_c=..., dt=...)``. Heavy imports (torch,
@@ -8,6 +11,7 @@ pybullet, cv2) belong inside the component, not at module level.
 from __future__ import annotations
 
 import abc
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -78,6 +82,31 @@ class Controller(abc.ABC):
     @abc.abstractmethod
     def increment(self, estimate: Estimate) -> np.ndarray:
         """(4, 4) T_e_e0: where the end-effector should go, expressed in the current end-effector frame."""
+
+
+class Camera(abc.ABC):
+    """A wrist camera: ``start`` once, then ``capture`` the newest frame as often as the loop ticks.
+
+    Frames carry uint8 RGB, K, the lens distortion (``Frame.dist``), optional metric depth and a timestamp on
+    the robot's clock: the robot that owns the camera calls ``bind_clock`` with its ``time`` before ``start``.
+    """
+
+    name: ClassVar[str] = "camera"
+
+    def bind_clock(self, clock: Callable[[], float]) -> None:  # noqa: B027 - optional hook
+        """Use ``clock()`` (seconds, the robot's clock) for Frame.timestamp (default: keep the camera's own)."""
+
+    @abc.abstractmethod
+    def start(self) -> None:
+        """Open the device and begin streaming (settle and lock exposure / white balance where it can)."""
+
+    @abc.abstractmethod
+    def capture(self) -> Frame:
+        """The newest frame; waits at most one frame period plus a timeout, then raises RobotError
+        (reason="camera")."""
+
+    def close(self) -> None:  # noqa: B027 - optional hook
+        """Stop streaming and release the device."""
 
 
 class Robot(abc.ABC):

@@ -11,7 +11,7 @@ import pluggy
 
 from vgmvs import hookspecs
 
-KINDS = ("estimator", "adapter", "controller", "robot", "scene")
+KINDS = ("estimator", "adapter", "controller", "robot", "camera", "scene")
 FIRST_PARTY_DISTRIBUTION = "vgmvs"
 # Set to 1 to load only vgmvs' own plugins (tests use this to stay independent of what else is installed).
 DISABLE_AUTOLOAD_ENV = "VGMVS_DISABLE_PLUGIN_AUTOLOAD"
@@ -70,6 +70,10 @@ class Registry:
 
     def add_scene(self, name: str, cls: type, config_cls: type) -> None:
         self._add("scene", name, cls, config_cls)
+
+    def add_camera(self, name: str, cls: type, config_cls: type) -> None:
+        """A Camera; selected inside a robot section: ``robot: {type: ..., camera: {type: name, ...}}``."""
+        self._add("camera", name, cls, config_cls)
 
     def get(self, kind: str, name: str) -> Entry:
         """The entry for ``name``; RegistryError listing the available names otherwise."""

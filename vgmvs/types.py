@@ -46,7 +46,9 @@ class FrameError(RuntimeError):
 
 
 # Why a run ended. "converged" is the only success; the others are non-convergence as data.
-REASONS = ("converged", "timeout", "estimator_failed", "unreachable", "collision", "workspace", "joint_limit")
+REASONS = ("converged", "timeout", "estimator_failed", "unreachable", "collision", "workspace", "joint_limit",
+           # hardware arms (plugins/vgmvs_hardware): a vendor reflex / protective or emergency stop, a lost link
+           "reflex", "protective_stop", "emergency_stop", "connection_lost", "robot_error", "camera")
 
 
 @dataclass
@@ -62,6 +64,9 @@ class Frame:
     # ground-truth pose of the task's target object at exposure (simulation only): an oracle anchors on it, so
     # its truth stays right when a dynamic disturbance moves the object after the reference was captured
     T_w_o: np.ndarray | None = None
+    # lens distortion of the image as delivered, OpenCV order (k1, k2, p1, p2, k3[, ...]); None: no distortion
+    # model known (simulated cameras render an ideal pinhole)
+    dist: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.rgb.ndim != 3 or self.rgb.shape[2] != 3 or self.rgb.dtype != np.uint8:
