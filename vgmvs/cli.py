@@ -209,6 +209,9 @@ def main(argv: list[str] | None = None) -> int:
         # points at /dev/null so the interpreter's last flush cannot fail again
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
+    except KeyboardInterrupt:  # Ctrl-C: a line, not a traceback; 130 = 128 + SIGINT, as shells report it
+        print(f"interrupted: vgmvs {args.command} stopped (Ctrl-C)", file=sys.stderr)
+        return 130
     except ConfigError as exc:
         return user_error(exc)
     except (FileNotFoundError, FileExistsError, NotADirectoryError, IsADirectoryError) as exc:

@@ -166,6 +166,12 @@ def run_plan(todo: list[TrialSpec], out_dir: Path, *, workers: int = 1, reuse: s
                 finished, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in finished:
                     finish(fut.result())
+        except KeyboardInterrupt:
+            # Ctrl-C: the workers ignore SIGINT (init_worker) and would finish their trials first; end them now.
+            # Finished trials are in the log already (--resume).
+            for proc in list((getattr(pool, "_processes", None) or {}).values()):
+                proc.kill()
+            raise
         except BrokenProcessPool as exc:
             raise BenchError(f"a worker process died ({exc}); {len(records)} trials finished in this run are "
                              f"kept in {out_dir / LOG_NAME}: rerun with --resume (fewer --workers if memory "

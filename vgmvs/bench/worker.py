@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import os
 import random
+import signal
 import sys
 import tempfile
 import threading
@@ -56,6 +57,9 @@ def init_worker(threads: int | None, parent: int) -> None:
     if threads:
         for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
             os.environ.setdefault(var, str(threads))
+    # Ctrl-C reaches the whole process group: the bench process handles it (one line, exit 130) and ends the
+    # workers; a worker's own KeyboardInterrupt would print a traceback per worker
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _die_with_parent()
     # The bench passes its pid: a worker started while the bench was being killed reaches this point after its
     # parent is gone, when getppid() is already the reaper's and the kernel's death signal was armed too late.

@@ -83,6 +83,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     except BenchError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        return _interrupted(args, command)
     print((outcome.out_dir / "table.md").read_text())
     print(f"{outcome.ran} trials run in {outcome.wall_time_s:.1f} s; wrote {outcome.out_dir}/results.json, table.md, "
           f"table.csv, README.md" + "".join(f", {p}" for p in outcome.plots))
@@ -91,3 +93,18 @@ def cmd_bench(args: argparse.Namespace) -> int:
               f"--resume runs them again", file=sys.stderr)
         return 1
     return 0
+
+
+def _interrupted(args: argparse.Namespace, command: str | None) -> int:
+    """Ctrl-C: one line saying what is kept and how to go on; exit code 130 (128 + SIGINT), as shells use."""
+    from pathlib import Path
+
+    from vgmvs.bench.engine import LOG_NAME, read_log
+
+    log = Path(args.out) / LOG_NAME
+    again = command or f"vgmvs bench {args.config} --out {args.out}"
+    if "--resume" not in again.split():
+        again += " --resume"
+    print(f"interrupted: {len(read_log(log))} finished trials are kept in {log}; continue with: {again}",
+          file=sys.stderr)
+    return 130
