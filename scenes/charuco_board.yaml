@@ -18,7 +18,7 @@ bodies:
   - {name: board, shape: mesh, mesh: charuco_board.obj, texture: board, color: [1, 1, 1, 1],
      position: [0.5, 0.0, 0.003], rpy_deg: [0, 0, -90], collision: false}
 
-# TCP pose whose camera (nominal mount) sees the board centre 0.33 m away, in the upper half of the image
+# TCP pose whose camera (nominal mount) sees the board centre 0.36 m away, in the upper half of the image
 # (plan.image_region of configs/calibrate/hand_eye_panda.yaml): the planner starts here
-target: {position: [0.4557, 0.0, 0.2268], rpy_deg: [180, -11.7, 0]}
+target: {position: [0.4557, 0.0, 0.2568], rpy_deg: [180, -11.7, 0]}
 look_at: {relative_to: board}

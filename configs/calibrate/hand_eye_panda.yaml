@@ -20,7 +20,7 @@ plan:
   poses: 20
   start: scene  # the scene's target pose sees the board
   tilt_deg: [12.0, 35.0]
-  roll_deg: 25.0
+  roll_deg: 20.0
   image_region: [[0.04, 0.04], [0.96, 0.56]]  # the fingers cover the image below 58% of its height
   settle_s: 0.3
 method: tsai

@@ -54,7 +54,9 @@ class TrainConfig(_Strict):
     loss: Literal["paper", "relative"] = "paper"
     relative_eps_mm: float = Field(1.0, gt=0)
     relative_eps_deg: float = Field(0.3, gt=0)
-    T_e_c_init: Literal["identity", "nominal"] | list[list[float]] = "identity"  # hand–eye start (paper: identity)
+    # hand–eye start (paper: identity): "identity", "nominal" (the calibrated one adapt is given), a 4x4 matrix,
+    # or a file written by `vgmvs calibrate hand-eye` (its T_e_c)
+    T_e_c_init: Literal["identity", "nominal"] | str | list[list[float]] = "identity"
     learn_hand_eye: bool = True  # False: keep T_e_c at its initial value
     # beyond the paper: "fit" puts a learned scalar on the head's translation, started at the scale-only fit of
     # the initial head's training predictions (the Sim(3) adapter's s), so training refines a metric model
@@ -76,6 +78,10 @@ class TrainConfig(_Strict):
         if isinstance(self.T_e_c_init, list) and (len(self.T_e_c_init) != 4 or any(len(r) != 4 for r in
                                                                                       self.T_e_c_init)):
             raise ValueError(f"T_e_c_init must be 'identity', 'nominal' or a 4x4 matrix, got {self.T_e_c_init}")
+        if isinstance(self.T_e_c_init, str) and self.T_e_c_init not in ("identity", "nominal") \
+                and not self.T_e_c_init.lower().endswith((".yaml", ".yml")):
+            raise ValueError(f"T_e_c_init must be 'identity', 'nominal', a 4x4 matrix or a hand-eye file (.yaml, "
+                             f"from vgmvs calibrate hand-eye), got {self.T_e_c_init!r}")
         return self
 
 

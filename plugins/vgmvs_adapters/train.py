@@ -173,6 +173,8 @@ def _fingerprint(cfg: FinetuneConfig, dataset, estimator_info: dict[str, Any]) -
     train = cfg.train.model_dump(mode="json")
     for k in ("stop_after", "progress", "rerun", "threads", "backend"):
         train.pop(k, None)
+    if isinstance(cfg.train.T_e_c_init, str) and cfg.train.T_e_c_init not in ("identity", "nominal"):
+        train["T_e_c_init"] = _initial_T_e_c(cfg, np.eye(4)).tolist()  # the file's content, not its path
     doc = {"train": train, "augment": cfg.augment.model_dump(mode="json"), "dataset": str(Path(dataset.path).resolve()),
            "n_images": len(dataset), "estimator": estimator_info}
     # the content of the files the estimator reads (its checkpoint), not only their paths: a checkpoint
@@ -189,6 +191,10 @@ def _initial_T_e_c(cfg: FinetuneConfig, T_e_c_calibrated: np.ndarray) -> np.ndar
         return np.eye(4)
     if init == "nominal":
         return np.asarray(T_e_c_calibrated, dtype=np.float64)
+    if isinstance(init, str):  # a `vgmvs calibrate hand-eye` result
+        from vgmvs.calibration.procedure import load_hand_eye
+
+        return load_hand_eye(init, "train.T_e_c_init")
     return se3.check_pose(np.asarray(init, dtype=np.float64), "train.T_e_c_init")
 
 

@@ -54,9 +54,9 @@ class PlanConfig(Strict):
     start: Literal["scene", "current"] = "scene"  # scene: the scene's target pose; current: where the arm is
     distance_mm: float | None = Field(None, gt=0)  # camera to board centre; None: as seen from the start pose
     tilt_deg: tuple[float, float] = (12.0, 35.0)  # optical axis vs board normal, smallest and largest ring
-    rings: int = Field(3, ge=1, le=10)  # tilt rings between tilt_deg[0] and tilt_deg[1]
-    per_ring: int = Field(8, ge=3, le=36)  # azimuths per ring
-    roll_deg: float = Field(25.0, ge=0, le=90)  # rotation about the optical axis: cycles -roll, 0, +roll
+    rings: int = Field(4, ge=1, le=10)  # tilt rings between tilt_deg[0] and tilt_deg[1]
+    per_ring: int = Field(12, ge=3, le=36)  # azimuths per ring
+    roll_deg: float = Field(25.0, ge=0, le=90)  # rotation about the optical axis: each view at -roll, 0, +roll
     # Where the board must lie in the image, as shares of (width, height): ((u0, v0), (u1, v1)). The camera aims
     # the region's centre at the board centre. Keep the gripper's fingers out of it (they hide corners).
     image_region: tuple[tuple[float, float], tuple[float, float]] = ((0.05, 0.05), (0.95, 0.95))

@@ -2,7 +2,7 @@
 
 Candidates sit on a spherical cap around the board centre at the start view's distance, in ``rings`` tilt
 rings (optical axis vs board normal) of ``per_ring`` azimuths, each rolled about the optical axis by -roll,
-0 or +roll in turn, all looking at the board centre. The start pose comes first; then farthest-point sampling
+0 and +roll, all looking at the board centre. The start pose comes first; then farthest-point sampling
 in rotation: each next pose is the visible candidate whose smallest rotation to the poses already chosen is
 largest, and a candidate the robot refuses (``check``: unreachable, joint limit, collision) is skipped. That
 keeps the relative rotations between poses large and their axes spread, which AX = XB needs.
@@ -90,7 +90,7 @@ def candidate_views(T_w_c_start: np.ndarray, T_w_b: np.ndarray, centre_b: np.nda
     u = T_w_b[:3, 0]
     v = np.cross(normal, u)
     x_start = T_w_c_start[:3, 0]
-    rolls = (-cfg.roll_deg, 0.0, cfg.roll_deg)
+    rolls = (-cfg.roll_deg, 0.0, cfg.roll_deg) if cfg.roll_deg > 0 else (0.0,)
     out = []
     tilts = np.linspace(*cfg.tilt_deg, cfg.rings) if cfg.rings > 1 else [cfg.tilt_deg[1]]
     for r, tilt in enumerate(tilts):
@@ -104,9 +104,9 @@ def candidate_views(T_w_c_start: np.ndarray, T_w_b: np.ndarray, centre_b: np.nda
                 continue
             x /= np.linalg.norm(x)
             R = np.stack([x, np.cross(z, x), z], axis=1)
-            roll = rolls[(k + r) % 3]
-            out.append((se3.make(R @ _rz(math.radians(roll)) @ Q, centre + distance * direction), float(tilt),
-                        math.degrees(az), roll))
+            for roll in rolls:
+                out.append((se3.make(R @ _rz(math.radians(roll)) @ Q, centre + distance * direction), float(tilt),
+                            math.degrees(az), roll))
     return out
 
 
@@ -132,13 +132,22 @@ def plan_poses(T_w_e_start: np.ndarray, T_e_c: np.ndarray, T_w_b: np.ndarray, sp
             pool.append(PlannedPose(T_w_c @ se3.inv(T_e_c), T_w_c, tilt, az, roll))
         else:
             plan.not_visible += 1
-    while pool and len(plan.poses) < cfg.poses + spares:
-        chosen = [p.T_w_c[:3, :3] for p in plan.poses]
-        gaps = [min(se3.angle_between(R, c.T_w_c[:3, :3]) for R in chosen) for c in pool]
-        best = pool.pop(int(np.argmax(gaps)))
+    R_pool = np.array([c.T_w_c[:3, :3] for c in pool]).reshape(-1, 3, 3)
+    gaps = _angles(R_pool, T_w_c_start[:3, :3])  # each candidate's smallest rotation to the chosen poses
+    while len(pool) and len(plan.poses) < cfg.poses + spares:
+        i = int(np.argmax(gaps))
+        best = pool.pop(i)
+        R_pool, gaps = np.delete(R_pool, i, axis=0), np.delete(gaps, i)
         reason = check(best.T_w_e)
         if reason is None:
             plan.poses.append(best)
+            gaps = np.minimum(gaps, _angles(R_pool, best.T_w_c[:3, :3]))
         else:
             plan.refused[reason] = plan.refused.get(reason, 0) + 1
     return plan
+
+
+def _angles(R_stack: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Rotation angles (rad) between each of R_stack (n, 3, 3) and R."""
+    cos = (np.einsum("nij,ij->n", R_stack, R) - 1.0) / 2.0  # trace(R_k^T R) = sum of the elementwise product
+    return np.arccos(np.clip(cos, -1.0, 1.0))

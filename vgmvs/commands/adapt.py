@@ -1,7 +1,8 @@
 """``vgmvs adapt CONFIG --dataset DIR --out FILE``: fit a metric adapter on a collected dataset.
 
 CONFIG is YAML with an ``estimator`` section and an ``adapter`` section (a run config works too: its other
-sections are ignored), plus optionally ``T_e_c`` (4x4, the calibrated hand–eye; default: the dataset's).
+sections are ignored), plus optionally ``T_e_c`` (4x4, the calibrated hand–eye, or the YAML file
+``vgmvs calibrate hand-eye`` wrote; default: the dataset's).
 
 * ``adapter.type: sim3`` runs the estimator on (reference, image) pairs and writes the fitted JSON file.
 * ``adapter.type: finetune`` trains the camera head and the hand–eye and writes the artifact; the same command
@@ -56,8 +57,14 @@ def cmd_adapt(args: argparse.Namespace) -> int:
     dataset = SceneDataset(args.dataset)
     if len(dataset) == 0:
         raise ConfigError(f"{args.dataset}: the dataset has no images")
-    T_e_c = se3.check_pose(np.asarray(data["T_e_c"], dtype=np.float64), "T_e_c") if "T_e_c" in data \
-        else dataset.T_e_c
+    if isinstance(data.get("T_e_c"), str):  # a `vgmvs calibrate hand-eye` result
+        from vgmvs.calibration.procedure import load_hand_eye
+        from vgmvs.resources import resolve_input_path
+
+        T_e_c = load_hand_eye(resolve_input_path(data["T_e_c"], path.parent), f"{source}: T_e_c")
+    else:
+        T_e_c = se3.check_pose(np.asarray(data["T_e_c"], dtype=np.float64), "T_e_c") if "T_e_c" in data \
+            else dataset.T_e_c
     provenance = {
         "estimator": {"type": est.entry.name, **est.config.model_dump(mode="json")},
         "adapter_config": {"type": ad.entry.name, **ad.config.model_dump(mode="json")},

@@ -1,0 +1,181 @@
+"""Hand–eye calibration without a simulator: AX = XB on exact and noisy synthetic poses, the reprojection
+refinement, the pose planner's rotation diversity, the result file, config errors, and the bundled board."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vgmvs import se3
+from vgmvs.calibration.config import METHODS, PlanConfig, parse_hand_eye_config
+from vgmvs.calibration.solve import consistency, pose_difference, refine_reprojection, rotation_spread, solve_hand_eye
+from vgmvs.config import ConfigError, load_yaml
+
+cv2 = pytest.importorskip("cv2")
+ROOT = Path(__file__).resolve().parents[2]
+CONFIG = ROOT / "configs" / "calibrate" / "hand_eye_panda.yaml"
+K = np.array([[430.0, 0.0, 320.0], [0.0, 430.0, 240.0], [0.0, 0.0, 1.0]])
+
+
+def _random_rotation(rng, max_deg):
+    axis = rng.normal(size=3)
+    return se3.rotvec_to_matrix(axis / np.linalg.norm(axis) * np.radians(rng.uniform(0, max_deg)))
+
+
+def _scene(rng, n=12):
+    """True X = T_e_c, board pose T_w_b, and n TCP poses whose cameras look at the board from ~0.35 m."""
+    X = se3.look_at(np.array([0.065, 0.0, -0.095]), np.array([0.0, 0.0, 0.05]), up=np.array([1.0, 0, 0]))
+    T_w_b = se3.make(np.diag([1.0, -1.0, -1.0]), [0.4, 0.08, 0.0])
+    centre = T_w_b @ np.array([0.0875, 0.0625, 0.0, 1.0])
+    T_w_e = []
+    for _ in range(n):
+        eye = centre[:3] + np.array([*rng.uniform(-0.15, 0.15, 2), 0.33])
+        T_w_c = se3.look_at(eye, centre[:3], up=np.array([1.0, 0, 0]))
+        T_w_c[:3, :3] = T_w_c[:3, :3] @ _random_rotation(rng, 20)
+        T_w_e.append(T_w_c @ se3.inv(X))
+    return X, T_w_b, T_w_e
+
+
+def test_every_method_recovers_exact_poses():
+    """Noise-free board poses: each cv2.calibrateHandEye method returns the true mount (to 1e-3 mm / deg)."""
+    rng = np.random.default_rng(0)
+    X, T_w_b, T_w_e = _scene(rng)
+    T_c_b = [se3.inv(T @ X) @ T_w_b for T in T_w_e]
+    for method in METHODS:
+        _, dt, dR = pose_difference(X, solve_hand_eye(T_w_e, T_c_b, method))
+        assert dt < 1e-3 and dR < 1e-3, (method, dt, dR)
+    c = consistency(T_w_e, T_c_b, X, np.array([0.0875, 0.0625, 0.0]))
+    assert c.rms_mm < 1e-6 and c.rms_deg < 1e-6
+    assert np.allclose(c.T_w_b, T_w_b, atol=1e-9)
+
+
+def test_consistency_flags_a_bad_pose():
+    """One pose whose board pose is 2 mm off carries the largest AX = XB residual."""
+    rng = np.random.default_rng(1)
+    X, T_w_b, T_w_e = _scene(rng, n=8)
+    T_c_b = [se3.inv(T @ X) @ T_w_b for T in T_w_e]
+    T_c_b[5] = se3.make(t=[0.002, 0.0, 0.0]) @ T_c_b[5]
+    c = consistency(T_w_e, T_c_b, X, np.array([0.0875, 0.0625, 0.0]))
+    assert int(np.argmax(c.residual_mm)) == 5
+    assert 1.2 < c.residual_mm[5] < 2.0  # 2 mm off one of eight: 7/8 of it from the mean
+
+
+def test_refinement_beats_the_linear_solution_on_noisy_corners():
+    """Corners with 0.2 px noise: PnP per image + Tsai is off; refining on all corners gets within 0.3 mm /
+    0.1 deg of the truth and closer than Tsai."""
+    from vgmvs.calibration.charuco import make_board
+    from vgmvs.calibration.config import BoardConfig
+
+    rng = np.random.default_rng(2)
+    X, T_w_b, T_w_e = _scene(rng, n=12)
+    points_b = make_board(BoardConfig()).getChessboardCorners().astype(np.float64)
+    pixels, T_c_b = [], []
+    for T in T_w_e:
+        Tcb = se3.inv(T @ X) @ T_w_b
+        pc = points_b @ Tcb[:3, :3].T + Tcb[:3, 3]
+        px = pc[:, :2] / pc[:, 2:] * [K[0, 0], K[1, 1]] + K[:2, 2] + rng.normal(0, 0.2, (len(pc), 2))
+        pixels.append(px)
+        ok, rvec, tvec = cv2.solvePnP(points_b, px, K, np.zeros(5), flags=cv2.SOLVEPNP_IPPE)
+        rvec, tvec = cv2.solvePnPRefineLM(points_b, px, K, np.zeros(5), rvec, tvec)
+        T_c_b.append(se3.make(cv2.Rodrigues(rvec)[0], tvec.ravel()))
+    X_tsai = solve_hand_eye(T_w_e, T_c_b, "tsai")
+    T_w_b0 = consistency(T_w_e, T_c_b, X_tsai, np.zeros(3)).T_w_b
+    X_ref, _, rms = refine_reprojection(T_w_e, [points_b] * len(T_w_e), pixels, [K] * len(T_w_e),
+                                        [None] * len(T_w_e), X_tsai, T_w_b0)
+    _, dt_tsai, dR_tsai = pose_difference(X, X_tsai)
+    _, dt_ref, dR_ref = pose_difference(X, X_ref)
+    assert dt_ref < 0.3 and dR_ref < 0.1, (dt_ref, dR_ref)
+    assert dt_ref < dt_tsai
+    assert 0.2 < rms < 0.35  # the noise put in (0.2 px per axis: 0.28 px per corner)
+
+
+def test_planner_spreads_rotations_and_skips_refused_poses():
+    """The plan starts at the start pose, keeps the board inside the image region, has >= 15 deg between any
+    two poses, and a pose the robot refuses is replaced (never returned)."""
+    from vgmvs.calibration.config import BoardConfig
+    from vgmvs.calibration.plan import board_in_view, plan_poses
+
+    board = BoardConfig(squares=(7, 5), square_mm=25.0, marker_mm=18.0)
+    X = se3.look_at(np.array([0.065, 0.0, -0.095]), np.array([0.0, 0.0, 0.05]), up=np.array([1.0, 0, 0]))
+    T_w_b = se3.make(np.diag([1.0, -1.0, -1.0]), [0.4125, 0.0625, 0.0])  # centre at (0.5, 0, 0)
+    T_w_c0 = se3.look_at(np.array([0.5, 0.0, 0.36]), np.array([0.5, 0.0, 0.0]), up=np.array([1.0, 0, 0]))
+    cfg = PlanConfig(poses=20, roll_deg=20.0)
+    refused = []
+
+    def check(T_w_e):
+        if T_w_e[1, 3] > 0.12:  # pretend the arm cannot reach far to +y
+            refused.append(T_w_e)
+            return "unreachable"
+        return None
+
+    plan = plan_poses(T_w_c0 @ se3.inv(X), X, T_w_b, board, K, (480, 640), cfg, check)
+    assert len(plan.poses) == 20
+    assert np.allclose(plan.poses[0].T_w_c, T_w_c0)
+    assert refused and plan.refused == {"unreachable": len(refused)}
+    assert all(p.T_w_e[1, 3] <= 0.12 for p in plan.poses)
+    assert all(board_in_view(p.T_w_c, T_w_b, board, K, (480, 640), cfg.image_region) for p in plan.poses)
+    spread = rotation_spread([p.T_w_c for p in plan.poses])
+    assert spread["min_pair_deg"] >= 15.0, spread
+    assert spread["axis_spread"] > 0.2, spread  # rotation axes not all parallel
+
+
+def test_result_file_round_trip(tmp_path):
+    """write_hand_eye -> load_hand_eye gives the solved T_e_c back; a file without one is a ConfigError."""
+    from vgmvs.calibration.procedure import load_hand_eye, write_hand_eye
+
+    T = se3.make(se3.rotvec_to_matrix(np.array([0.1, -0.2, 1.5])), [0.066, 0.002, -0.093])
+    doc = {"T_e_c": T.tolist(), "method": "tsai"}
+    path = write_hand_eye(doc, tmp_path / "he.yaml", ["vgmvs", "calibrate", "hand-eye", "x.yaml"])
+    assert np.allclose(load_hand_eye(path), T, atol=1e-12)
+    assert load_yaml(path)["method"] == "tsai"
+    (tmp_path / "bad.yaml").write_text("method: tsai\n")
+    with pytest.raises(ConfigError, match="T_e_c is not a 4x4 pose"):
+        load_hand_eye(tmp_path / "bad.yaml")
+    with pytest.raises(ConfigError, match="not found"):
+        load_hand_eye(tmp_path / "missing.yaml")
+
+
+def test_finetune_reads_the_hand_eye_start_from_the_file(tmp_path):
+    """train.T_e_c_init: a calibration file is the fine-tune's hand–eye start; another string is refused."""
+    from vgmvs_adapters.finetune_config import FinetuneConfig
+    from vgmvs_adapters.train import _initial_T_e_c
+
+    from vgmvs.calibration.procedure import write_hand_eye
+
+    T = se3.make(se3.rotvec_to_matrix(np.array([0.0, 0.3, 1.5])), [0.06, 0.0, -0.09])
+    path = write_hand_eye({"T_e_c": T.tolist()}, tmp_path / "he.yaml")
+    cfg = FinetuneConfig.model_validate({"train": {"T_e_c_init": str(path)}})
+    assert np.allclose(_initial_T_e_c(cfg, np.eye(4)), T)
+    assert np.allclose(_initial_T_e_c(FinetuneConfig(), T), np.eye(4))  # the default stays the paper's
+    with pytest.raises(ValueError, match="hand-eye file"):
+        FinetuneConfig.model_validate({"train": {"T_e_c_init": "nominl"}})
+
+
+def test_config_errors():
+    """Bad hand-eye configs name the field."""
+    base = load_yaml(CONFIG)
+    with pytest.raises(ConfigError, match="board.marker_mm"):
+        parse_hand_eye_config({**base, "board": {**base["board"], "marker_mm": 30.0}}, "x.yaml")
+    with pytest.raises(ConfigError, match="plan.poses"):
+        parse_hand_eye_config({**base, "plan": {**base["plan"], "poses": 2}}, "x.yaml")
+    with pytest.raises(ConfigError, match="min_poses"):
+        parse_hand_eye_config({**base, "min_poses": 30}, "x.yaml")
+    with pytest.raises(ConfigError, match="plan.start 'scene' needs a scene"):
+        parse_hand_eye_config({k: v for k, v in base.items() if k != "scene"}, "x.yaml")
+    from vgmvs.calibration.charuco import make_board
+
+    cfg = parse_hand_eye_config({**base, "board": {**base["board"], "dictionary": "DICT_5X5_10"}}, "x.yaml")
+    with pytest.raises(ConfigError, match="not an OpenCV ArUco dictionary"):
+        make_board(cfg.board)
+
+
+def test_bundled_board_assets_match_the_config():
+    """scenes/charuco_board.{png,obj} are what `vgmvs calibrate board` makes from the bundled config's board."""
+    from vgmvs.calibration.charuco import board_image, board_mesh_obj
+
+    board = parse_hand_eye_config(load_yaml(CONFIG)).board
+    png = cv2.imread(str(ROOT / "scenes" / "charuco_board.png"), cv2.IMREAD_GRAYSCALE)
+    assert np.array_equal(png, board_image(board, 8.0))
+    assert (ROOT / "scenes" / "charuco_board.obj").read_text() == board_mesh_obj(board)
