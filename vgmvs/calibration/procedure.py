@@ -53,6 +53,7 @@ class Calibration:
     plan: Plan
     methods: dict[str, np.ndarray] = field(default_factory=dict)  # every method's AX = XB solution
     T_e_c_true: np.ndarray | None = None  # the simulator's mount, when the robot knows it
+    centre_b: np.ndarray = field(default_factory=lambda: np.zeros(3))  # where residuals are measured (board)
 
     @property
     def used(self) -> list[PoseRecord]:
@@ -139,7 +140,7 @@ def calibrate(cfg: HandEyeConfig, robot, scene=None, *, source: str = "<config>"
                                             [r.dist for r in used], T_e_c, T_w_b0)
     return Calibration(T_e_c, cfg.method, cfg.refine, rms, T_e_c_nominal, records,
                        consistency(T_w_e, T_c_b, T_e_c, board_centre_b(cfg.board)), plan, methods,
-                       getattr(robot, "T_e_c_true", None))
+                       getattr(robot, "T_e_c_true", None), board_centre_b(cfg.board))
 
 
 def report(cal: Calibration) -> dict[str, Any]:
@@ -149,6 +150,9 @@ def report(cal: Calibration) -> dict[str, Any]:
     doc: dict[str, Any] = {
         "T_e_c": [[round(float(v), 9) for v in row] for row in cal.T_e_c],
         "T_e_c_pose": _pose_row(cal.T_e_c),
+        # the same pose as a robot section's `mount:` (PoseSpec: metres, XYZW quaternion; the hardware arms)
+        "mount": {"position": [round(float(v), 7) for v in cal.T_e_c[:3, 3]],
+                  "quat_xyzw": [round(float(v), 9) for v in se3.matrix_to_quat_xyzw(cal.T_e_c[:3, :3])]},
         "method": cal.method,
         "refined": cal.refined,
         "poses": {"planned": len(cal.records), "used": len(used),
@@ -163,16 +167,26 @@ def report(cal: Calibration) -> dict[str, Any]:
                      else round(cal.reprojection_px, 4)},
         "vs_config": {"dt_mm": [round(float(v), 4) for v in dt], "dt_norm_mm": round(dn, 4), "dR_deg": round(dR, 4)},
     }
+    T_w_e = [r.T_w_e for r in used]
+    T_c_b = [r.detection.T_c_b for r in used]
+    doc["methods"] = {}  # each AX = XB solution's own residual: a method far above the others failed
+    for name, T in cal.methods.items():
+        c = consistency(T_w_e, T_c_b, T, cal.centre_b)
+        _, n, a = pose_difference(cal.T_e_c, T)
+        doc["methods"][name] = {"residual_rms_mm": round(c.rms_mm, 4), "residual_rms_deg": round(c.rms_deg, 4),
+                                "vs_result_mm": round(n, 4), "vs_result_deg": round(a, 4)}
+    best = min(doc["methods"], key=lambda k: doc["methods"][k]["residual_rms_mm"])
+    mine = doc["methods"][cal.method]["residual_rms_mm"]
+    if mine > max(1.0, 5.0 * doc["methods"][best]["residual_rms_mm"]):
+        doc["warning"] = (f"method {cal.method} left an AX=XB residual of {mine:.1f} mm rms, {best} "
+                          f"{doc['methods'][best]['residual_rms_mm']:.2f} mm: "
+                          + ("the refinement started from it; check that its result agrees with "
+                             f"`--method {best}`" if cal.refined else f"use --method {best}"))
     if cal.T_e_c_true is not None:
         doc["vs_true"] = {}
         for name, T in [("config", cal.T_e_c_config), *cal.methods.items(), ("result", cal.T_e_c)]:
             _, n, a = pose_difference(cal.T_e_c_true, T)
             doc["vs_true"][name] = {"dt_norm_mm": round(n, 4), "dR_deg": round(a, 4)}
-    else:
-        doc["methods_vs_chosen"] = {}
-        for name, T in cal.methods.items():
-            _, n, a = pose_difference(cal.T_e_c, T)
-            doc["methods_vs_chosen"][name] = {"dt_norm_mm": round(n, 4), "dR_deg": round(a, 4)}
     rows = []
     k = 0
     for r in cal.records:
@@ -207,6 +221,10 @@ def format_report(doc: dict[str, Any]) -> str:
               f"T_e_c ({doc['method']}{', refined on the reprojection error' if doc['refined'] else ''}): "
               f"position {pos} mm, rotation vector {rv} deg",
               f"vs the config's mount: {vc['dt_norm_mm']:.3f} mm ({vc['dt_mm']}), {vc['dR_deg']:.4f} deg"]
+    lines.append("AX=XB residual rms per method: " + ", ".join(
+        f"{k} {v['residual_rms_mm']:.3f} mm / {v['residual_rms_deg']:.4f} deg" for k, v in doc["methods"].items()))
+    if "warning" in doc:
+        lines.append(f"warning: {doc['warning']}")
     if "vs_true" in doc:
         lines.append("vs the simulator's true mount: " + ", ".join(
             f"{k} {v['dt_norm_mm']:.3f} mm / {v['dR_deg']:.4f} deg" for k, v in doc["vs_true"].items()))
