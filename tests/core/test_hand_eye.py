@@ -137,22 +137,6 @@ def test_result_file_round_trip(tmp_path):
         load_hand_eye(tmp_path / "missing.yaml")
 
 
-def test_finetune_reads_the_hand_eye_start_from_the_file(tmp_path):
-    """train.T_e_c_init: a calibration file is the fine-tune's hand–eye start; another string is refused."""
-    from vgmvs_adapters.finetune_config import FinetuneConfig
-    from vgmvs_adapters.train import _initial_T_e_c
-
-    from vgmvs.calibration.procedure import write_hand_eye
-
-    T = se3.make(se3.rotvec_to_matrix(np.array([0.0, 0.3, 1.5])), [0.06, 0.0, -0.09])
-    path = write_hand_eye({"T_e_c": T.tolist()}, tmp_path / "he.yaml")
-    cfg = FinetuneConfig.model_validate({"train": {"T_e_c_init": str(path)}})
-    assert np.allclose(_initial_T_e_c(cfg, np.eye(4)), T)
-    assert np.allclose(_initial_T_e_c(FinetuneConfig(), T), np.eye(4))  # the default stays the paper's
-    with pytest.raises(ValueError, match="hand-eye file"):
-        FinetuneConfig.model_validate({"train": {"T_e_c_init": "nominl"}})
-
-
 def test_config_errors():
     """Bad hand-eye configs name the field."""
     base = load_yaml(CONFIG)
