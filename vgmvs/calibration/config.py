@@ -11,6 +11,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from vgmvs.config import ComponentSection, ConfigError, format_validation_error
+from vgmvs.safety import SafetyConfig
 
 METHODS = ("tsai", "park", "horaud", "andreff", "daniilidis")  # cv2.CALIB_HAND_EYE_<NAME>
 
@@ -87,12 +88,17 @@ class HandEyeConfig(Strict):
     # cv2.calibrateHandEye, which sees only the per-image board poses); false: the method's answer as it is
     refine: bool = True
     min_poses: int = Field(6, ge=3)  # fewer usable poses than this is an error
+    # the limits every move is checked against, around the start pose (vgmvs/safety.py, docs/safety.md): a
+    # planned pose outside them is never visited
+    safety: SafetyConfig = SafetyConfig()
 
     @model_validator(mode="after")
     def _check(self) -> HandEyeConfig:
         if self.plan.start == "scene" and self.scene is None:
             raise ValueError("plan.start 'scene' needs a scene section; on hardware set plan.start: current "
                              "and move the arm so the board is in view")
+        if self.safety.dry_run:
+            raise ValueError("safety.dry_run: a calibration needs the arm to move to every pose; remove it")
         if self.min_poses > self.plan.poses:
             raise ValueError(f"min_poses ({self.min_poses}) is more than plan.poses ({self.plan.poses})")
         return self

@@ -1,7 +1,9 @@
 """One hand–eye calibration: start view, planned poses, board detections, AX = XB, report, YAML.
 
 The robot is driven through the ``Robot`` interface only: ``reset`` to each pose (a simulator teleports,
-hardware moves there and waits), ``advance(settle_s)``, ``capture``, then ``ee_pose()`` for the TCP pose.
+hardware moves there and waits), ``advance(settle_s)``, ``capture``, then ``ee_pose()`` for the TCP pose. From
+the start pose on it runs behind the safety layer (``SafeRobot``, the config's ``safety:`` limits around the
+start pose): the planner drops poses outside them, and a move or frame that breaks them is recorded and skipped.
 """
 
 from __future__ import annotations
@@ -27,7 +29,8 @@ from vgmvs.calibration.solve import (
     solve_hand_eye,
 )
 from vgmvs.config import ConfigError
-from vgmvs.types import RobotError
+from vgmvs.safety import SafeRobot, SafetyViolation
+from vgmvs.types import FrameError, RobotError
 
 
 @dataclass
@@ -83,8 +86,17 @@ def calibrate(cfg: HandEyeConfig, robot, scene=None, *, source: str = "<config>"
     T_w_b = T_w_e0 @ T_e_c_nominal @ det.T_c_b
     hw = frame.rgb.shape[:2]
     centre_w = T_w_b[:3, :3] @ board_centre_b(cfg.board) + T_w_b[:3, 3]
-    plan = plan_poses(T_w_e0, T_e_c_nominal, T_w_b, cfg.board, frame.K, hw, cfg.plan,
-                      check=lambda T: robot.check_start(T, look_at_w=centre_w),
+    T_e_c_true = getattr(robot, "T_e_c_true", None)
+    robot = SafeRobot(robot, cfg.safety, T_w_e0)
+
+    def check(T_w_e: np.ndarray) -> str | None:
+        try:
+            robot.check_goal(T_w_e, what="planned pose")  # the arm rests: the stop() of a refusal is harmless
+        except SafetyViolation:
+            return "safety"
+        return robot.check_start(T_w_e, look_at_w=centre_w)
+
+    plan = plan_poses(T_w_e0, T_e_c_nominal, T_w_b, cfg.board, frame.K, hw, cfg.plan, check=check,
                       distance=None if cfg.plan.distance_mm is None else cfg.plan.distance_mm / 1000.0,
                       spares=cfg.plan.spares)
     log(f"planned {len(plan.poses)} poses, spares included ({plan.candidates} candidates: {plan.not_visible} "
@@ -107,8 +119,15 @@ def calibrate(cfg: HandEyeConfig, robot, scene=None, *, source: str = "<config>"
             else:
                 why = ""
             rec.T_w_e = robot.ee_pose() if i > 0 else T_w_e0
+        except SafetyViolation:  # the planner kept every goal inside the limits: this is a real fault (a speed,
+            raise  # frames missing several times in a row), and it ends the calibration
+        except FrameError as exc:  # the safety layer's missing or stale frame (a few in a row end the run)
+            rec.status = f"frame: {exc}"
+            records.append(rec)
+            log(f"pose {i:2d}: {rec.status}")
+            continue
         except RobotError as exc:
-            rec.status = f"robot_error: {exc.reason}: {exc}"
+            rec.status = f"robot_error: {exc.describe()}"
             records.append(rec)
             log(f"pose {i:2d}: {rec.status}")
             continue
@@ -140,7 +159,7 @@ def calibrate(cfg: HandEyeConfig, robot, scene=None, *, source: str = "<config>"
                                             [r.dist for r in used], T_e_c, T_w_b0)
     return Calibration(T_e_c, cfg.method, cfg.refine, rms, T_e_c_nominal, records,
                        consistency(T_w_e, T_c_b, T_e_c, board_centre_b(cfg.board)), plan, methods,
-                       getattr(robot, "T_e_c_true", None), board_centre_b(cfg.board))
+                       T_e_c_true, board_centre_b(cfg.board))
 
 
 def report(cal: Calibration) -> dict[str, Any]:
@@ -155,7 +174,9 @@ def report(cal: Calibration) -> dict[str, Any]:
                   "quat_xyzw": [round(float(v), 9) for v in se3.matrix_to_quat_xyzw(cal.T_e_c[:3, :3])]},
         "method": cal.method,
         "refined": cal.refined,
-        "poses": {"planned": len(cal.records), "used": len(used),
+        "poses": {"planned": len(cal.plan.poses), "visited": len(cal.records), "used": len(used),
+                  "candidates": cal.plan.candidates, "not_visible": cal.plan.not_visible,
+                  "refused": dict(cal.plan.refused),
                   **{k: round(v, 3) for k, v in rotation_spread([r.T_w_e for r in used]).items()}},
         "residual": {"rms_mm": round(cal.consistency.rms_mm, 4),
                      "max_mm": round(float(cal.consistency.residual_mm.max()), 4),
@@ -214,7 +235,8 @@ def format_report(doc: dict[str, Any]) -> str:
     res, p = doc["residual"], doc["poses"]
     pos, rv = doc["T_e_c_pose"]["position_mm"], doc["T_e_c_pose"]["rotvec_deg"]
     vc = doc["vs_config"]
-    lines += [f"poses used {p['used']}/{p['planned']}; smallest relative rotation {p['min_pair_deg']:.1f} deg "
+    lines += [f"poses used {p['used']} of {p['visited']} visited ({p['planned']} planned, spares included); "
+              f"smallest relative rotation {p['min_pair_deg']:.1f} deg "
               f"(between consecutive poses {p['min_step_deg']:.1f} deg), axis spread {p['axis_spread']:.2f}",
               f"AX=XB residual: rms {res['rms_mm']:.3f} mm / {res['rms_deg']:.4f} deg, max {res['max_mm']:.3f} mm / "
               f"{res['max_deg']:.4f} deg; reprojection rms {res['reprojection_rms_px']:.3f} px",

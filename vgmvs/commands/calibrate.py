@@ -23,8 +23,10 @@ def register(subparsers) -> None:
                                    "with per-pose residuals as YAML (docs/hand_eye.md).")
     h.add_argument("config", help="hand-eye config (YAML), e.g. configs/calibrate/hand_eye_panda.yaml, or a bundled "
                    "config's name (calibrate/hand_eye_panda)")
-    h.add_argument("--poses", type=int, default=None, metavar="N", help="poses to use (plan.poses, default 20)")
-    h.add_argument("--method", choices=METHODS, default=None, help="cv2.calibrateHandEye method (default: tsai)")
+    h.add_argument("--poses", type=int, default=None, metavar="N",
+                   help="poses to use (plan.poses; default: the config's, 20 unless it says otherwise)")
+    h.add_argument("--method", choices=METHODS, default=None,
+                   help="cv2.calibrateHandEye method (method; default: the config's, tsai unless it says otherwise)")
     h.add_argument("--no-refine", action="store_true", help="keep the method's answer (no reprojection refinement)")
     h.add_argument("--out", default="runs/hand_eye/hand_eye.yaml", metavar="FILE",
                    help="result YAML (default: runs/hand_eye/hand_eye.yaml)")
@@ -79,8 +81,9 @@ def cmd_hand_eye(args: argparse.Namespace) -> int:
             scene.build(robot)
         log = (lambda m: print(m, file=sys.stderr)) if args.json else print
         cal = calibrate(cfg, robot, scene, source=str(path), log=log)
-    except RobotError as exc:  # at the start pose, before any planned pose
-        print(f"error: robot_error: {exc.describe()}", file=sys.stderr)
+    except RobotError as exc:  # at the start pose, or a safety stop (poses that fail are skipped, not raised)
+        print(f"error: {exc.describe() if exc.reason == 'safety' else 'robot_error: ' + exc.describe()}",
+              file=sys.stderr)
         return 1
     finally:
         robot.close()

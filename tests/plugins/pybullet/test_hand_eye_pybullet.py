@@ -16,7 +16,7 @@ pytest.importorskip("pybullet")
 pytest.importorskip("cv2")
 ROOT = Path(__file__).resolve().parents[3]
 CONFIG = str(ROOT / "configs" / "calibrate" / "hand_eye_panda.yaml")
-FAST = ["--set", "robot.camera.supersample=1", "--set", "plan.settle_s=0", "--set", "plan.spares=2"]
+FAST = ["--set", "robot.camera.supersample=1", "--set", "plan.settle_s=0.02", "--set", "plan.spares=2"]
 
 
 def _true_mount() -> tuple[np.ndarray, np.ndarray]:
@@ -62,8 +62,23 @@ def test_recovers_the_true_mount(tmp_path, capsys):
     assert all(r["residual_mm"] < 1.0 and r["residual_deg"] < 0.5 for r in rows)
 
 
+def test_planned_poses_stay_inside_the_safety_limits(tmp_path):
+    """A safety box that cuts off the board's +y side: the planner refuses those poses ("safety") and no
+    visited TCP pose leaves the box."""
+    from vgmvs.config import load_yaml
+
+    out = tmp_path / "he.yaml"
+    box = ["--set", "safety.workspace_min=[0.2,-0.5,0.0]", "--set", "safety.workspace_max=[0.8,0.02,0.6]"]
+    assert main(["calibrate", "hand-eye", CONFIG, "--poses", "6", *FAST, *box, "--out", str(out)]) == 0
+    doc = load_yaml(out)
+    assert doc["poses"]["refused"].get("safety", 0) > 0
+    visited = [r["T_w_e"]["position_mm"] for r in doc["per_pose"] if r["status"] == "ok"]
+    assert len(visited) == 6 and all(p[1] <= 20.0 for p in visited)
+
+
 @pytest.mark.parametrize("args, message", [
     (["--poses", "2"], "plan.poses"),
+    (["--set", "safety.dry_run=true"], "safety.dry_run"),
     (["--set", "board.dictionary=DICT_4X4_50"], "board: not detected from the start pose"),
     (["--poses", "3", "--set", "min_poses=3", "--set", "detect.max_reprojection_px=0.001"],
      "board: usable in only 0 of 5 poses"),  # 3 planned + 2 spares
