@@ -612,6 +612,9 @@ class _Collector:
         reference = robot.capture()
         states = StateBuffer(hold_before=True)
         states.append(t_start, T_w_e0)
+        t_reference = robot.time()  # a real camera may deliver a frame exposed after t_start (it waits for one)
+        if t_reference > t_start:  # the arm is still at rest at the target: a state at that time labels it
+            states.append(t_reference, robot.ee_pose())
 
         meta: dict[str, Any] = {
             "K": np.asarray(reference.K, dtype=np.float64),

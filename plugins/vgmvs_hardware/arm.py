@@ -30,7 +30,7 @@ class WallClock:
             time.sleep(seconds)
 
 
-CLOCK: Any = WallClock()  # module-level so a test can swap it for a simulated clock (tests/plugins/hardware)
+CLOCK: Any = WallClock()  # module-level so a test can swap it for a simulated one; read it as arm.CLOCK, not by name
 
 
 class HardwareArm(Robot):

@@ -20,7 +20,7 @@ import numpy as np
 from vgmvs import se3
 from vgmvs.config import ConfigError
 from vgmvs.types import RobotError
-from vgmvs_hardware.arm import CLOCK, HardwareArm
+from vgmvs_hardware.arm import HardwareArm
 from vgmvs_hardware.config import UR, URConfig
 
 
@@ -111,7 +111,7 @@ class URRobot(HardwareArm):
     def _track(self, until: float) -> None:
         cfg = self.config
         period = 1.0 / cfg.frequency_hz
-        while CLOCK.now() < until:
+        while self.time() < until:
             start = self._c.initPeriod()
             self._check()
             if self._goal is not None:
