@@ -61,6 +61,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         # a recording named in the config goes with the run's other outputs
         out.mkdir(parents=True, exist_ok=True)
         cfg.record.rerun = str(out / cfg.record.rerun)
+    from vgmvs.safety import check_loop_limits
+
+    check_loop_limits(cfg.safety, cfg.loop, str(path))  # before anything is built or moves
     parts = build_components(cfg, source=str(path))
     echo = (lambda line: print(line, flush=True)) if cfg.safety.dry_run else None
     try:

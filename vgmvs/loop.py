@@ -105,6 +105,7 @@ def servo(
     while True:
         tick_start = time.perf_counter()
         record = frame = estimate = None
+        frame_failure = "frame_missing"  # a robot whose capture() returns None
         try:
             t_sim = robot.time() - t_start
             if t_sim >= loop.timeout_s - 1e-9:  # tolerance: the clock is a sum of float dt

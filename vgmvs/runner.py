@@ -133,7 +133,9 @@ def run_trial(cfg: RunConfig, parts: Components, observers: list[RunObserver] | 
     result.info["start_e_t_mm"] = records[0].e_t_mm if records else None
     result.info["start_e_R_deg"] = records[0].e_R_deg if records else None
     result.info.update(loop_info)
-    result.info["safety"] = {"dry_run": cfg.safety.dry_run, **robot.stats}
+    # rounded: a reused robot's clock carries round-off that depends on its history (a resumed bench compares)
+    result.info["safety"] = {"dry_run": cfg.safety.dry_run,
+                             **{k: round(float(v), 6) if isinstance(v, float) else v for k, v in robot.stats.items()}}
     for obs in observers:
         obs.on_end(result)
     return result

@@ -45,10 +45,10 @@ class SafetyConfig(BaseModel):
     # one command against the TCP pose at the time it is sent (the loop's clamp, loop.max_step_*, is below these)
     max_step_t_mm: float = Field(25.0, gt=0)
     max_step_R_deg: float = Field(12.0, gt=0)
-    # measured TCP speed between two advance() calls on the robot's clock (the robots' own limits are 0.25 m/s,
-    # 1 rad/s by default)
-    max_linear_speed: float = Field(0.5, gt=0)  # m/s
-    max_angular_speed_deg: float = Field(120.0, gt=0)  # deg/s
+    # measured TCP speed between two advance() calls on the robot's clock (the simulated arms limit their goals
+    # to 0.25 m/s and 57 deg/s; their large starts peak at 0.18 m/s and 53 deg/s, docs/safety.md)
+    max_linear_speed: float = Field(0.3, gt=0)  # m/s
+    max_angular_speed_deg: float = Field(90.0, gt=0)  # deg/s
     # camera frames in a row that are missing (capture raised FrameError or RobotError "camera") or stale
     # (timestamp not newer than the last one) before the trial stops; fewer are skipped ticks (no estimate, no
     # command)
@@ -116,7 +116,10 @@ class SafeRobot(Robot):
                                               "missing_frames": 0, "stale_frames": 0}
 
     def __getattr__(self, name: str) -> Any:  # only called for names not found on the wrapper
-        return getattr(self.__dict__["inner"], name)
+        inner = self.__dict__.get("inner")
+        if inner is None:
+            raise AttributeError(name)
+        return getattr(inner, name)
 
     # --- forwarded as is -------------------------------------------------------------------------------------
     @property
@@ -153,26 +156,27 @@ class SafeRobot(Robot):
             self.violation = violation.describe()
         return violation
 
-    def check_goal(self, T_w_e_goal: np.ndarray, *, step_from: np.ndarray | None = None) -> tuple[float, float]:
+    def check_goal(self, T_w_e_goal: np.ndarray, *, step_from: np.ndarray | None = None,
+                   what: str = "command") -> tuple[float, float]:
         """Raise SafetyViolation unless the goal is inside every limit; return its step (mm, deg) from
-        ``step_from`` (not checked when None)."""
+        ``step_from`` (not checked when None). ``what`` names the goal in the message."""
         c = self.config
         T = np.asarray(T_w_e_goal, dtype=np.float64)
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-            raise self._violation("command is not a finite (4, 4) pose")
+            raise self._violation(f"{what} is not a finite (4, 4) pose")
         p = T[:3, 3]
         for axis, value, lo, hi in zip("xyz", p, self.box_min, self.box_max):
             if value < lo or value > hi:
                 rel = f"{value:.3f} < {lo:.3f}" if value < lo else f"{value:.3f} > {hi:.3f}"
-                raise self._violation(f"command leaves the workspace box ({axis}={rel})")
+                raise self._violation(f"{what} leaves the workspace box ({axis}={rel})")
         T_e0_e = se3.inv(self.T_w_e0) @ T
         dist = se3.translation_norm(T_e0_e)
         if dist > c.max_distance_m:
-            raise self._violation(f"command is {dist:.3f} m from the target pose "
+            raise self._violation(f"{what} is {dist:.3f} m from the target pose "
                                   f"(limit safety.max_distance_m = {c.max_distance_m})")
         ang = math.degrees(se3.angle(T_e0_e))
         if ang > c.max_angle_deg:
-            raise self._violation(f"command is turned {ang:.1f} deg from the target pose "
+            raise self._violation(f"{what} is turned {ang:.1f} deg from the target pose "
                                   f"(limit safety.max_angle_deg = {c.max_angle_deg})")
         if step_from is None:
             return 0.0, 0.0
@@ -227,7 +231,7 @@ class SafeRobot(Robot):
     def reset(self, T_w_e: np.ndarray) -> None:
         """Checked like a command (box, distance, angle; no step limit: a reset is a planned move). In a dry run
         only a simulator (a robot that knows its ground truth) is reset; hardware stays where it is."""
-        self.check_goal(T_w_e)
+        self.check_goal(T_w_e, what="reset goal")
         if self.config.dry_run and self.inner.true_T_w_c() is None:
             if self.echo is not None:
                 p = np.asarray(T_w_e, dtype=np.float64)[:3, 3]

@@ -88,7 +88,10 @@ def test_wrong_scale_converges_slower_but_converges(registry):
 
 def test_large_scale_error_diverges_or_fails_with_reason(registry):
     """A translation scale above 2 overshoots: the loop cannot converge and says why."""
-    result = run(registry, estimator={"scale": 2.5}, loop={"timeout_s": 2.0, "max_step_t_mm": 500.0})
+    # a 500 mm clamp lets it diverge; the safety layer refuses a clamp above its step limit (a ConfigError) and
+    # its distance limit would stop the divergence first, so both are lifted here
+    result = run(registry, estimator={"scale": 2.5}, loop={"timeout_s": 2.0, "max_step_t_mm": 500.0},
+                 safety={"max_step_t_mm": 500.0, "max_distance_m": 10.0, "workspace_margin_m": 10.0})
     assert not result.converged
     assert result.reason in {"timeout", "workspace"}
 

@@ -54,6 +54,13 @@ def test_distance_from_the_target_is_a_limit(registry):
     assert spy.stops >= 1
 
 
+def test_a_start_outside_the_limits_ends_the_trial_before_the_loop(registry):
+    result, spy, _ = run(registry, safety={"max_distance_m": 0.1})  # large starts are 15-30 cm away
+    assert result.reason.startswith("safety: reset goal is 0.") and result.iterations == 0, result.reason
+    assert spy.sent == [] and spy.stops == 1
+    assert np.allclose(spy.ee_pose(), result.T_w_e0)  # not moved to the start either: still at the target
+
+
 def test_step_limit_refuses_a_goal_before_the_robot_sees_it(registry):
     cfg = make_cfg()
     parts = build_components(cfg, registry)
