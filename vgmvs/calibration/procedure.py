@@ -263,8 +263,9 @@ def write_hand_eye(doc: dict[str, Any], path: str | Path, command: list[str] | N
             f"({datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')})"]
     if command:
         head.append("# " + " ".join(command))
-    head += ["# T_e_c: the camera in the TCP frame (4x4, metres). Use it as a robot's T_e_c (`T_e_c: THIS_FILE`)",
-             "# or as the fine-tune's hand-eye start (`train.T_e_c_init: THIS_FILE`); docs/hand_eye.md"]
+    head += ["# T_e_c: the camera in the TCP frame (4x4, metres); `mount:` is the same pose for a robot section.",
+             "# The fine-tune's hand-eye start takes this file (`train.T_e_c_init: THIS_FILE`), and so does",
+             "# `vgmvs adapt` (`T_e_c: THIS_FILE`); docs/hand_eye.md"]
     path.write_text("\n".join(head) + "\n" + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None,
                                                              width=120))
     return path
