@@ -159,6 +159,13 @@ class Robot(abc.ABC):
         """Ground-truth camera pose, when the robot can know it (simulation)."""
         return None
 
+    def wrench(self) -> np.ndarray:
+        """Wrist force/torque (6,): Fx, Fy, Fz (N) and tx, ty, tz (N m, about the TCP) that the environment
+        exerts on the tool, in the TCP frame, gravity compensated (the reading with no contact subtracted).
+        Used by the force-guided task (vgmvs.force_task). Default: no sensor."""
+        raise NotImplementedError(f"robot {self.name!r} has no wrist force/torque reading; the force-guided task "
+                                  "needs one (a PyBullet arm in a contact scene, scenes/*_contact.yaml)")
+
     def stop(self) -> None:  # noqa: B027 - optional hook, default does nothing
         """Halt the arm now and hold the current pose (hardware: the vendor's stop). Called on every abnormal end
         of a trial (a safety violation, an exception, Ctrl-C); must not raise when already stopped. Default:

@@ -1,5 +1,7 @@
 """Taught targets without a simulator: vgmvs teach with the kinematic robot, the taught scene, its errors."""
 
+import json
+
 import numpy as np
 import pytest
 import yaml
@@ -61,3 +63,17 @@ def test_taught_folder_errors_are_one_line(tmp_path):
     (out / "taught.yaml").write_text(yaml.safe_dump({"format": "something else"}))
     with pytest.raises(ConfigError, match="not a taught target"):
         load_taught(out)
+
+
+def test_teach_without_a_scene_records_the_spiral_around_the_taught_pose(tmp_path, capsys):
+    """Hardware needs no scene section: the spiral's apex is the taught pose; --goto-target then has no target."""
+    config = tmp_path / "robot.yaml"
+    config.write_text(yaml.safe_dump({"robot": {"type": "kinematic"}, "capture": {"progress": False},
+                                      "spiral": {"duration_s": 0.5, "camera_fps": 4, "length_mm": 20, "r_max_mm": 5}}))
+    out = tmp_path / "taught"
+    assert main(["teach", str(config), "--out", str(out), "--now", "--collect"]) == 0
+    meta = json.loads((out / "dataset" / "meta.json").read_text())
+    assert meta["status"] == "complete" and meta["n_frames"] == 3  # the reference + 0.5 s at 4 Hz
+    assert np.allclose(np.array(meta["T_w_e0"]).reshape(4, 4), load_taught(out).T_w_e)
+    assert main(["teach", str(config), "--out", str(tmp_path / "b"), "--now", "--goto-target"]) == 2
+    assert "--goto-target needs a scene section" in capsys.readouterr().err

@@ -6,9 +6,9 @@ with ``--now``) the TCP pose from the robot's forward kinematics and one camera 
 into ``DIR/dataset`` with the same robot, as ``vgmvs collect`` does. A run then uses
 ``scene: {type: taught, path: DIR}``.
 
-CONFIG is a run or collect config: its ``robot`` and ``scene`` sections (the scene builds a simulated world and
-gives ``--goto-target`` its pose), ``safety`` (the collection runs behind it) and, for ``--collect``, ``spiral``
-and ``capture``; other sections are ignored.
+CONFIG is a run or collect config: its ``robot`` and, optionally, ``scene`` sections (the scene builds a simulated
+world and gives ``--goto-target`` its pose; hardware needs none), ``safety`` (the collection runs behind it) and,
+for ``--collect``, ``spiral`` and ``capture``; other sections are ignored.
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ class TeachConfig(BaseModel):
     """The sections teach reads; a run config's other sections (estimator, loop, ...) are ignored."""
 
     model_config = ConfigDict(extra="ignore")
-    scene: Any
+    scene: Any = None  # optional on hardware (the world is real); needed for --goto-target
     robot: Any
     safety: dict[str, Any] = {}
     spiral: dict[str, Any] = {}
@@ -65,9 +65,10 @@ def _parse(data: dict[str, Any], source: str):
         safety = SafetyConfig.model_validate(teach.safety)
     except ValidationError as err:
         raise ConfigError(format_validation_error(source, "safety", err)) from None
-    collect = parse_collect_config({"scene": teach.scene, "robot": teach.robot, "spiral": teach.spiral,
+    scene = teach.scene if teach.scene is not None else {"type": "taught", "path": "<taught here>"}
+    collect = parse_collect_config({"scene": scene, "robot": teach.robot, "spiral": teach.spiral,
                                     "capture": teach.capture}, source)
-    return collect, safety
+    return collect, safety, teach.scene is not None
 
 
 def cmd_teach(args: argparse.Namespace) -> int:
@@ -82,22 +83,26 @@ def cmd_teach(args: argparse.Namespace) -> int:
 
     path = find_config(args.config)
     data = resolve_config_paths(apply_overrides(load_yaml(path), args.overrides), path.parent, COMPONENT_SECTIONS)
-    cfg, safety = _parse(data, str(path))
+    cfg, safety, has_scene = _parse(data, str(path))
     out = Path(args.out)
     if (out / TAUGHT_FILE).exists() and not args.force:
         raise ConfigError(f"{out / TAUGHT_FILE}: a taught target is already there; pass --force to replace it, "
                           "or choose another --out")
     if args.collect and safety.dry_run:
         raise ConfigError(f"{path}: safety.dry_run: --collect must move the arm; unset dry_run to record the spiral")
+    if args.goto_target and not has_scene:
+        raise ConfigError(f"{path}: scene: --goto-target needs a scene section whose target to go to")
     if not args.now and not sys.stdin.isatty():
         raise ConfigError("no terminal to wait for Enter on; pass --now to take the current pose")
     registry = default_registry()
     robot_r = resolve_component("robot", cfg.robot, registry, str(path))
-    scene_r = resolve_component("scene", cfg.scene, registry, str(path))
+    scene_r = resolve_component("scene", cfg.scene, registry, str(path)) if has_scene else None
     robot = robot_r.entry.cls(robot_r.config)
     try:
-        scene = scene_r.entry.cls(scene_r.config)
-        scene.build(robot)
+        scene = None
+        if scene_r is not None:
+            scene = scene_r.entry.cls(scene_r.config)
+            scene.build(robot)
         if args.goto_target:
             T_target = scene.target_ee_pose()
             SafeRobot(robot, safety, T_target).reset(T_target)
@@ -107,11 +112,11 @@ def cmd_teach(args: argparse.Namespace) -> int:
         frame = robot.capture()
         T_w_e = frame.T_w_e if frame.T_w_e is not None else robot.ee_pose()  # the pose at exposure when known
         try:
-            look_at = scene.look_at_point()
+            look_at = None if scene is None else scene.look_at_point()
         except NotImplementedError:
             look_at = None
         saved = save_taught(out, frame, T_w_e, robot.T_e_c, look_at_w=look_at, T_w_c_true=robot.true_T_w_c(),
-                            extra={"robot": cfg.robot.type, "taught_in_scene": cfg.scene.type,
+                            extra={"robot": cfg.robot.type, "taught_in_scene": cfg.scene.type if has_scene else None,
                                    "command": ["vgmvs", "teach", args.config, "--out", str(out),
                                                *[f"--set={o}" for o in args.overrides]]})
         p = T_w_e[:3, 3]
