@@ -72,6 +72,9 @@ class OrbIbvsConfig(_Strict):
     matching: Literal["ratio", "cross_check"] = "ratio"  # Lowe ratio test on 2-NN, or mutual best match
     ratio: float = Field(0.8, gt=0, le=1)  # ratio-test threshold (best / second-best Hamming distance)
     max_hamming: int = Field(64, ge=1, le=256)  # bits; matches farther than this are dropped
+    # exact Hamming search backend (vgmvs_ibvs.hamming): faiss (3x faster, vgmvs[fast]) when installed, else
+    # OpenCV; both give the same matches
+    matcher: Literal["auto", "faiss", "opencv"] = "auto"
     geometric: Literal["homography", "fundamental", "none"] = "fundamental"  # RANSAC model for verification
     ransac_px: float = Field(2.0, gt=0)  # pixels, RANSAC inlier threshold
     grid: tuple[int, int] = (8, 8)  # spatial spread: cells (rows, cols) over the current image

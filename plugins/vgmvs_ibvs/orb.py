@@ -3,6 +3,9 @@
 Per frame: ORB at the camera's native resolution -> Hamming matching (ratio test or cross-check) -> RANSAC
 verification (fundamental matrix or homography) -> at most a few matches per grid cell -> PointFeatures with
 per-point depths from the depth images. cv2 is imported when the estimator is built.
+
+The reference's keypoints, descriptors and depths are computed once, and its descriptors indexed once
+(``vgmvs_ibvs.hamming``: exact search, faiss when installed, else OpenCV's BFMatcher; the same matches).
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from vgmvs.interfaces import Estimator
 from vgmvs.types import EstimationError, Frame, PointFeatures
 from vgmvs_ibvs.config import OrbIbvsConfig
 from vgmvs_ibvs.features import ToolMask, build_features, grid_select, to_gray
+from vgmvs_ibvs.hamming import HammingIndex
 from vgmvs_ibvs.interaction import sample_depth
 
 
@@ -26,23 +30,24 @@ class OrbIbvsEstimator(Estimator):
         self._cv2 = cv2
         self._orb = cv2.ORB_create(nfeatures=config.n_features, scaleFactor=config.scale_factor,
                                    nlevels=config.n_levels, fastThreshold=config.fast_threshold)
-        self._matcher = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=config.matching == "cross_check")
         self._ref: Frame | None = None
         self._ref_uv = np.zeros((0, 2))
         self._ref_desc: np.ndarray | None = None
+        self._index: HammingIndex | None = None  # the reference descriptors, indexed once
         self._ref_Z: np.ndarray | None = None
         t = config.tool_mask
         self.tool = ToolMask(t.auto, t.tol_m, t.dilate_px, exclude_boxes=t.exclude_boxes)
 
     def _detect(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         kps, desc = self._orb.detectAndCompute(to_gray(rgb), None)
-        uv = np.array([kp.pt for kp in kps], dtype=np.float64).reshape(-1, 2)
+        uv = np.asarray(self._cv2.KeyPoint_convert(kps), dtype=np.float64).reshape(-1, 2)  # kp.pt, no Python loop
         return uv, desc
 
     def set_reference(self, frame: Frame) -> None:
         """Detect once on the reference; a reference without features makes every estimate fail (as data)."""
         self._ref = frame
         self._ref_uv, self._ref_desc = self._detect(frame.rgb)
+        self._index = None if self._ref_desc is None else HammingIndex(self._ref_desc, self.config.matcher)
         self._ref_Z = sample_depth(frame.depth, self._ref_uv)
         self.tool.set_reference(frame)
 
@@ -50,13 +55,13 @@ class OrbIbvsEstimator(Estimator):
         """(query indices into current, train indices into reference, Hamming distances)."""
         c = self.config
         if c.matching == "cross_check":
-            pairs = [(m.queryIdx, m.trainIdx, m.distance) for m in self._matcher.match(desc, self._ref_desc)]
+            qi, ti, dist = self._index.cross_check(desc)
         else:
-            pairs = [(m[0].queryIdx, m[0].trainIdx, m[0].distance)
-                     for m in self._matcher.knnMatch(desc, self._ref_desc, k=2)
-                     if len(m) == 2 and m[0].distance < c.ratio * m[1].distance]
-        arr = np.array([p for p in pairs if p[2] <= c.max_hamming], dtype=np.float64).reshape(-1, 3)
-        return arr[:, 0].astype(int), arr[:, 1].astype(int), arr[:, 2]
+            ti, dist, second = self._index.knn2(desc)
+            qi = np.flatnonzero(dist < c.ratio * second)  # Lowe's ratio test
+            ti, dist = ti[qi], dist[qi]
+        keep = dist <= c.max_hamming
+        return qi[keep], ti[keep], dist[keep]
 
     def verify(self, uv: np.ndarray, uv_star: np.ndarray) -> np.ndarray:
         """Boolean inlier mask of the RANSAC model (all True when geometric == "none")."""
