@@ -179,6 +179,10 @@ class RealsenseCamera(Camera):
     def capture(self) -> Frame:
         frames = self._wait()
         if self._align is not None:
+            for _ in range(3):  # the syncer lets out unpaired frames until it has seen both streams
+                if frames.get_depth_frame() and frames.get_color_frame():
+                    break
+                frames = self._wait()
             frames = self._align.process(frames)
         color = frames.get_color_frame()
         if not color:

@@ -17,12 +17,9 @@ H, W = 480, 640
 
 
 class SoftCamera:
-    """An ``rs.software_device`` whose one sensor offers colour, like a D405's stereo module.
+    """An ``rs.software_device`` whose one sensor offers colour (and depth), like a D405's stereo module."""
 
-    No depth: this librealsense (2.59) syncer did not pair a software device's depth and colour frames into one
-    frameset (with either matcher), so ``depth: true`` (rs.align) is not exercised here."""
-
-    def __init__(self, fps: int = 30, options: bool = True) -> None:
+    def __init__(self, fps: int = 30, options: bool = True, depth: bool = False) -> None:
         self.device = rs.software_device()
         self.device.register_info(rs.camera_info.serial_number, "SOFT0001")
         self.device.register_info(rs.camera_info.name, "software D405")
@@ -32,7 +29,15 @@ class SoftCamera:
         self.intr.fx, self.intr.fy, self.intr.ppx, self.intr.ppy = 431.5, 430.75, 318.25, 241.5
         self.intr.model = rs.distortion.brown_conrady
         self.intr.coeffs = [-0.052, 0.061, 0.0007, -0.0011, -0.019]
+        if depth:  # pairs frames of both streams by timestamp, as a D400's own matcher does
+            self.device.create_matcher(rs.matchers.default)
         self.color = self._stream(rs.stream.color, rs.format.rgb8, 3, uid=1, fps=fps)
+        self.depth = self._stream(rs.stream.depth, rs.format.z16, 2, uid=0, fps=fps) if depth else None
+        if depth:
+            self.sensor.add_read_only_option(rs.option.depth_units, 0.0001)
+            same = rs.extrinsics()
+            same.rotation, same.translation = [1, 0, 0, 0, 1, 0, 0, 0, 1], [0, 0, 0]
+            self.depth.register_extrinsics_to(self.color, same)
         if options:  # option_range(min, max, step, default): this binding stores its 3rd argument as default
             self.sensor.add_option(rs.option.enable_auto_exposure, rs.option_range(0, 1, 1, 1), True)
             self.sensor.add_option(rs.option.exposure, rs.option_range(1, 165000, 8500, 1), True)
@@ -47,12 +52,15 @@ class SoftCamera:
         vs.intrinsics = self.intr
         return self.sensor.add_video_stream(vs).as_video_stream_profile()
 
-    def send(self, rgb: np.ndarray, timestamp_ms: float, domain) -> None:
+    def send(self, rgb: np.ndarray, timestamp_ms: float, domain, depth_raw: np.ndarray | None = None) -> None:
         self.number += 1
-        f = rs.software_video_frame()
-        f.pixels, f.bpp, f.stride = np.ascontiguousarray(rgb), 3, W * 3
-        f.timestamp, f.domain, f.frame_number, f.profile = timestamp_ms, domain, self.number, self.color
-        self.sensor.on_video_frame(f)
+        for profile, pixels, bpp in ((self.depth, depth_raw, 2), (self.color, rgb, 3)):
+            if profile is None:
+                continue
+            f = rs.software_video_frame()
+            f.pixels, f.bpp, f.stride = np.ascontiguousarray(pixels), bpp, W * bpp
+            f.timestamp, f.domain, f.frame_number, f.profile = timestamp_ms, domain, self.number, profile
+            self.sensor.on_video_frame(f)
 
 
 def _image(k: int) -> np.ndarray:
@@ -130,6 +138,30 @@ def test_exposure_and_white_balance_are_locked_at_start():
         assert soft.sensor.get_option(rs.option.exposure) == 3000.0
         assert soft.sensor.get_option(rs.option.enable_auto_exposure) == 0.0
         assert soft.sensor.get_option(rs.option.enable_auto_white_balance) == 1.0
+    finally:
+        cam.close()
+
+
+def test_aligned_depth_arrives_in_metres():
+    soft = SoftCamera(options=False, depth=True)
+    cam = _camera(soft, depth=True)
+    cam.start()
+    try:
+        raw = np.full((H, W), 2500, np.uint16)  # 2500 depth units of 0.1 mm
+        raw[:, : W // 2] = 4000
+        # hardware-clock stamps from 0 at the stream's period: this syncer pairs the two streams from the second
+        # frame on (its matcher learns the streams on the first)
+        for k in range(2):
+            soft.send(_image(k), k * 1000.0 / 30, rs.timestamp_domain.hardware_clock, depth_raw=raw)
+        frame = cam.capture()
+        np.testing.assert_array_equal(frame.rgb, _image(1))
+        assert frame.depth is not None and frame.depth.shape == (H, W) and frame.depth.dtype == np.float32
+        # identity extrinsics, equal intrinsics: each depth lands on its own pixel, in metres; rs.align leaves 0
+        # (no depth) where its rounding drops a pixel, some 6 % of them here
+        for cols, metres in ((slice(10, W // 2 - 10), 0.4), (slice(W // 2 + 10, W - 10), 0.25)):
+            region = frame.depth[:, cols]
+            assert np.mean(region > 0) > 0.9
+            np.testing.assert_allclose(region[region > 0], metres, rtol=1e-6)
     finally:
         cam.close()
 
