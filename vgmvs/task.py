@@ -38,8 +38,9 @@ def task_errors(T_w_e_end: np.ndarray, T_w_e0_true: np.ndarray, task: LinearTask
     return float(np.linalg.norm(lateral) * 1000.0), math.degrees(se3.angle(d))
 
 
-def run_linear_task(robot: Robot, T_w_e0_true: np.ndarray, task: LinearTask, rate_hz: float = 30.0) -> bool:
-    """Move along the task axis from where the robot is, then check the tolerance. Refusals fail the task."""
+def move_linear(robot: Robot, task: LinearTask, rate_hz: float = 30.0) -> str | None:
+    """Move ``length_mm`` along the task axis from where the robot is, at ``speed_mm_s``, plus a second to
+    settle. Returns None, or the message of the RobotError that stopped the move."""
     axis = np.asarray(task.axis_e, dtype=np.float64)
     axis /= np.linalg.norm(axis)
     T_w_goal = robot.ee_pose() @ se3.make(t=axis * task.length_mm / 1000.0)
@@ -51,7 +52,14 @@ def run_linear_task(robot: Robot, T_w_e0_true: np.ndarray, task: LinearTask, rat
             alpha = min(1.0, i * dt * task.speed_mm_s / max(task.length_mm, 1e-9))
             robot.command(se3.interpolate(T_w_start, T_w_goal, alpha))
             robot.advance(dt)
-    except RobotError:
+    except RobotError as exc:
+        return str(exc)
+    return None
+
+
+def run_linear_task(robot: Robot, T_w_e0_true: np.ndarray, task: LinearTask, rate_hz: float = 30.0) -> bool:
+    """Move along the task axis from where the robot is, then check the tolerance. Refusals fail the task."""
+    if move_linear(robot, task, rate_hz) is not None:
         return False
     lateral_mm, angle_deg = task_errors(robot.ee_pose(), T_w_e0_true, task)
     return lateral_mm < task.lateral_tol_mm and angle_deg < task.angle_tol_deg

@@ -108,6 +108,10 @@ class PybulletArm(Robot):
         self.collision_exempt: set[int] = set()  # bodies the arm may touch (held parts)
         self.body_labels: dict[int, str] = {}  # names for error messages (the scene fills it)
         self.target_pose_fn: Callable[[], np.ndarray] | None = None  # scene: pose of the task's target object
+        # a held part that touches (contact.py): told the TCP pose each physics step (teleport=False) and on
+        # every reset (True); and the wrist force/torque reading it provides
+        self.tool_followers: list[Callable[[np.ndarray, bool], None]] = []
+        self.wrench_source: Callable[[], np.ndarray] | None = None
         self._history: deque[tuple[float, np.ndarray]] = deque(maxlen=int(2 * config.physics_hz) + 8)
         self._q_ref = self.home_q.copy()
         self._set_joints(self.home_q)
@@ -150,6 +154,14 @@ class PybulletArm(Robot):
 
     def true_T_w_c(self) -> np.ndarray:
         return self.ee_pose() @ self.T_e_c_true
+
+    def wrench(self) -> np.ndarray:
+        """Wrist force/torque (Fx, Fy, Fz N, tx, ty, tz N m about the TCP, TCP frame) the environment exerts on
+        the held part, gravity compensated: only in scenes with a ``contact:`` section (contact.py)."""
+        if self.wrench_source is None:
+            raise NotImplementedError(f"{self.name}: no wrist force/torque reading in this scene; only a scene "
+                                      "with a contact: section (scenes/*_contact.yaml) has one")
+        return self.wrench_source()
 
     def time(self) -> float:
         return self._t
@@ -435,7 +447,7 @@ class PybulletArm(Robot):
         p.stepSimulation(physicsClientId=self.client)
         self._t += self._dt_phys
         T = self.ee_pose()
-        self._update_attached(T)
+        self._update_attached(T, teleport=False)
         self._history.append((self._t, T))
         if self.config.check_collisions:
             self._check_contacts()
@@ -444,11 +456,13 @@ class PybulletArm(Robot):
         self._set_ik_q(q)
         return self._fk(self._ik_client, self._ik_body)
 
-    def _update_attached(self, T_w_e: np.ndarray) -> None:
+    def _update_attached(self, T_w_e: np.ndarray, teleport: bool = True) -> None:
         p = self._p
         for body, T_e_b in self._attached:
             pos, quat = fastrot.pos_quat_xyzw(T_w_e @ T_e_b)  # every physics substep: no scipy here
             p.resetBasePositionAndOrientation(body, pos, quat, physicsClientId=self.client)
+        for follow in self.tool_followers:  # teleport: a reset or a restored check_start, not a physics step
+            follow(T_w_e, teleport)
 
     def _check_contacts(self) -> None:
         """Raise RobotError("collision") for a contact deeper than the margin, or one pressing harder than

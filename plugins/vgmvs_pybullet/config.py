@@ -95,6 +95,9 @@ class PybulletSceneConfig(BaseModel):
     name: str | None = None  # bundled scene in scenes/: ram_insertion, cable_picking, cable_insertion
     path: str | None = None  # or a scene YAML of your own (relative paths inside it resolve from its folder)
     dynamic_seeded: bool = True  # dynamic setting: draw the displacement from the trial rng (else the nominal)
+    # contact scenes (a ``contact:`` section): the task motion, overriding the scene's contact.mode; None: the
+    # scene's (open_loop unless it says otherwise). A scene without contact refuses force_guided.
+    task_mode: Literal["open_loop", "force_guided"] | None = None
 
     @model_validator(mode="after")
     def _one_source(self) -> PybulletSceneConfig:

@@ -17,6 +17,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from vgmvs import se3
 from vgmvs.config import ConfigError, format_validation_error, load_yaml
 from vgmvs.task import LinearTask
+from vgmvs_pybullet.contact_spec import ContactSpec
 
 Vec3 = tuple[float, float, float]
 RGBA = tuple[float, float, float, float]
@@ -129,6 +130,7 @@ class SceneSpec(Strict):
     occluders: dict[str, list[BodySpec]] = {}  # "occlusion_25" / "occlusion_50" -> bodies added
     dynamic: DynamicSpec | None = None
     occlusion_tolerance: float = Field(0.1, ge=0, le=0.5)  # tests: |hidden fraction - nominal| allowed
+    contact: ContactSpec | None = None  # a held part that touches, the F/T reading, the force task (issue 26)
 
     @model_validator(mode="after")
     def _references(self) -> SceneSpec:
@@ -163,6 +165,9 @@ class SceneSpec(Strict):
         for n in self.target_object:
             if n not in known:
                 raise ValueError(f"target_object: {n!r} is not a body")
+        if self.contact is not None and self.contact.part not in [h.name for h in self.held]:
+            raise ValueError(f"contact.part {self.contact.part!r} is not a held part (have "
+                             f"{[h.name for h in self.held]})")
         return self
 
     def settings(self) -> list[str]:
