@@ -16,7 +16,10 @@ pytest.importorskip("pybullet")
 pytest.importorskip("cv2")
 ROOT = Path(__file__).resolve().parents[3]
 CONFIG = str(ROOT / "configs" / "calibrate" / "hand_eye_panda.yaml")
-FAST = ["--set", "robot.camera.supersample=1", "--set", "plan.settle_s=0.02", "--set", "plan.spares=2"]
+# no supersampling; joints set exactly (drive: kinematic), so a short settle leaves the arm at rest: with the
+# PD motors an arm 20 ms after a reset still sags, and the TCP pose read after the image is off the exposure's
+FAST = ["--set", "robot.camera.supersample=1", "--set", "robot.drive=kinematic", "--set", "plan.settle_s=0.02",
+        "--set", "plan.spares=2"]
 
 
 def _true_mount() -> tuple[np.ndarray, np.ndarray]:
