@@ -85,3 +85,24 @@ def test_collect_spiral_runs_on_a_hardware_arm_through_the_robot_interface(fake_
     assert len(ds) == cfg.n_planned() == 21
     moves = fake_franky.last.moves
     assert len([m for m in moves if m[3]]) >= 150  # the spiral streamed as held Cartesian targets at 100 Hz
+
+
+def test_teach_and_collect_with_the_example_teach_config_on_the_fake(fake_franky, hw_registry, monkeypatch, tmp_path,
+                                                                    capsys):
+    """configs/real/franka_teach.yaml (real_cell scene) on the franka fake: the taught target, then the spiral."""
+    from vgmvs import plugins
+    from vgmvs.cli import main
+    from vgmvs.dataset import SceneDataset
+
+    monkeypatch.setattr(plugins, "_DEFAULT", hw_registry)
+    small = ["robot.camera={type: fake_camera, fps: 10}", "spiral.duration_s=1.0", "spiral.camera_fps=10",
+             "spiral.r_max_mm=10", "spiral.length_mm=20", "spiral.turns=1", "capture.control_hz=50",
+             "capture.progress=false"]
+    out = tmp_path / "taught"
+    rc = main(["teach", str(ROOT / "configs/real/franka_teach.yaml"), "--out", str(out), "--now", "--collect",
+               *[f"--set={s}" for s in small]])
+    printed = capsys.readouterr()
+    assert rc == 0, printed.err
+    assert (out / "taught.yaml").is_file() and (out / "reference.png").is_file()
+    assert len(SceneDataset(out / "dataset")) == 11  # the reference + 1 s at 10 Hz
+    assert "taught: TCP at [0.4500, 0.0000, 0.3500] m" in printed.out
