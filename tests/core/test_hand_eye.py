@@ -163,3 +163,18 @@ def test_bundled_board_assets_match_the_config():
     png = cv2.imread(str(ROOT / "scenes" / "charuco_board.png"), cv2.IMREAD_GRAYSCALE)
     assert np.array_equal(png, board_image(board, 8.0))
     assert (ROOT / "scenes" / "charuco_board.obj").read_text() == board_mesh_obj(board)
+
+
+@pytest.mark.parametrize("name", ["hand_eye_panda", "hand_eye_franka"])
+def test_bundled_configs_validate(registry, name):
+    """The bundled hand-eye configs parse, and their robot (and scene) sections validate against the registry."""
+    from vgmvs.config import resolve_component
+
+    if name == "hand_eye_franka":
+        pytest.importorskip("franky")  # the robot type needs its extra, vgmvs[franka]
+    path = ROOT / "configs" / "calibrate" / f"{name}.yaml"
+    cfg = parse_hand_eye_config(load_yaml(path), str(path))
+    assert resolve_component("robot", cfg.robot, registry, str(path)).entry.name in ("pybullet_panda", "franka")
+    if cfg.scene is not None:
+        resolve_component("scene", cfg.scene, registry, str(path))
+    assert cfg.plan.poses <= 20
