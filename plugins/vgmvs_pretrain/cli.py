@@ -178,7 +178,7 @@ def cmd_scene_loop(args) -> int:
     from vgmvs_pretrain.free_loop import run
 
     report = run(args.run_config, args.weights, starts=args.starts, kind=args.kind, seed=args.seed,
-                 symmetric=args.symmetric)
+                 symmetric=args.symmetric, references=args.references)
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
     print(json.dumps({k: v for k, v in report.items() if k != "trials"}, indent=2))
@@ -242,6 +242,22 @@ def cmd_export(args) -> int:
     return 0
 
 
+def cmd_grow(args) -> int:
+    from vgmvs_pretrain.grow import grow
+
+    if not Path(args.weights).exists():
+        print(f"error: {args.weights}: no such file")
+        return 2
+    try:
+        info = grow(args.weights, args.preset, Path(args.out))
+    except ValueError as err:
+        print(f"error: {args.weights}: {err}")
+        return 2
+    print(f"{args.out}: {info['source_preset']} grown into {info['preset']} ({info['copied']} tensors copied, "
+          f"{info['new']} new)")
+    return 0
+
+
 def cmd_engine_bench(args) -> int:
     from vgmvs_pretrain.engine_bench import run
 
@@ -297,6 +313,8 @@ def register(subparsers) -> None:
                    help="near: 10-40 mm / 1-4 deg; small / large: the benchmark's start poses")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--symmetric", action="store_true", help="average f(I0, I) with f(I, I0)^-1")
+    q.add_argument("--references", default=None, metavar="DIR",
+                   help="servo to the references of these shards (e.g. OUT/data/val_references/TASK), not the task's")
     q.add_argument("--json", default=None, help="also write the report (with every trial) to this file")
     q.set_defaults(func=cmd_scene_loop)
     q = sub.add_parser("scene-dagger", help="servo a free camera with a model, keep the visited states as views")
@@ -320,6 +338,12 @@ def register(subparsers) -> None:
     q.add_argument("--out", required=True, help="weights file to write (.safetensors)")
     q.add_argument("--preset", default="vggt_omega_small", help="preset recorded in the file's metadata")
     q.set_defaults(func=cmd_export)
+    q = sub.add_parser("grow", help="a trained model as the start of a deeper preset (new layers near identity)")
+    q.add_argument("weights", help="model .safetensors of the smaller preset")
+    q.add_argument("--preset", default="vggt_omega_small_pair", help="the deeper preset")
+    q.add_argument("--out", required=True, help="weights file to write (.safetensors)")
+    q.set_defaults(func=cmd_grow)
+
     q = sub.add_parser("engine-bench", help="time the data-engine candidates (TinyRenderer, EGL, keyframe synthesis)")
     q.add_argument("run_config", nargs="?", default="configs/ram_insertion_oracle.yaml",
                    help="run config whose scene and robot are rendered")

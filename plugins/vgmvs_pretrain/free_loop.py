@@ -10,6 +10,7 @@ model, not the adaptation. It stops when the predicted step is below the paper's
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -17,8 +18,10 @@ from vgmvs import se3
 
 
 def servo_free(rig, predict, T_w_c_start: np.ndarray, scale: float, max_iterations: int = 40,
-               tau_t_m: float = 0.0003, tau_R_rad: float = math.radians(0.3)) -> dict:
-    """Run one start; ``predict(rgb) -> (R, t_normalised)`` of T_c_c0. Returns terminal errors and iterations."""
+               tau_t_m: float = 0.0003, tau_R_rad: float = math.radians(0.3), T_w_c0: np.ndarray | None = None) -> dict:
+    """Run one start; ``predict(rgb) -> (R, t_normalised)`` of T_c_c0. Returns terminal errors and iterations,
+    measured against ``T_w_c0`` (default: the rig's own reference)."""
+    T_w_c0 = rig.T_w_c0 if T_w_c0 is None else T_w_c0
     from vgmvs.loop import clamp_increment
 
     T_w_c = T_w_c_start.copy()
@@ -33,8 +36,8 @@ def servo_free(rig, predict, T_w_c_start: np.ndarray, scale: float, max_iteratio
             converged = True
             break
         T_w_c = T_w_c @ clamp_increment(step, 0.02, math.radians(10.0))
-    err = se3.inv(rig.T_w_c0) @ T_w_c
-    start = se3.inv(rig.T_w_c0) @ T_w_c_start
+    err = se3.inv(T_w_c0) @ T_w_c
+    start = se3.inv(T_w_c0) @ T_w_c_start
     return {"converged": converged, "iterations": iterations, "e_t_mm": se3.translation_norm(err) * 1e3,
             "e_R_deg": math.degrees(se3.angle(err)), "start_t_mm": se3.translation_norm(start) * 1e3,
             "start_R_deg": math.degrees(se3.angle(start))}
@@ -55,8 +58,10 @@ def sample_start(T_w_c0: np.ndarray, look_at_w: np.ndarray, kind: str, rng: np.r
 
 
 def run(run_config: str, weights: str, starts: int = 20, kind: str = "near", seed: int = 0,
-        symmetric: bool = False, model_hw: tuple[int, int] = (128, 160)) -> dict:
-    """``kind``: ``near`` (10-40 mm, 1-4 deg, the probe's starts) or ``small`` / ``large`` (the benchmark's)."""
+        symmetric: bool = False, model_hw: tuple[int, int] = (128, 160), references: str | None = None) -> dict:
+    """``kind``: ``near`` (10-40 mm, 1-4 deg, the probe's starts) or ``small`` / ``large`` (the benchmark's).
+    ``references``: a folder of reference shards (``reference_data.py``, e.g. ``OUT/data/val_references/TASK``):
+    servo to each of those references instead of the task's own, ``starts`` starts spread over them."""
     import torch
     from vgmvs_vggt import load_checkpoint
 
@@ -67,23 +72,36 @@ def run(run_config: str, weights: str, starts: int = 20, kind: str = "near", see
     torch.set_num_threads(2)
     model = load_checkpoint(weights).eval()
     rig = TaskSceneRig(run_config)
-    rgb0, depth0 = rig.render(rig.T_w_c0)
-    reference = resize_like_estimator(rgb0, model_hw)
-    scale = mean_point_distance(depth0, rig.K, rig.camera.config.far)
-
-    def predict(rgb):
-        with torch.inference_mode():
-            R, t = predict_T_c_c0(torch, model, reference, resize_like_estimator(rgb, model_hw)[None], symmetric)
-        return R[0], t[0]
+    goals = [(rig.T_w_c0, rig.look_at)]
+    if references is not None:
+        shards = sorted(Path(references).glob("ref_*.npz"))
+        if not shards:
+            rig.close()
+            raise FileNotFoundError(f"{references}: no reference shards (ref_*.npz)")
+        goals = []
+        for path in shards:
+            with np.load(path) as z:
+                goals.append((z["T_w_c0"], z["look_at"]))
 
     rng = np.random.default_rng(seed)
     rows = []
-    for _ in range(starts):
-        rows.append(servo_free(rig, predict, sample_start(rig.T_w_c0, rig.look_at, kind, rng), scale))
+    for g, (T_w_c0, look_at) in enumerate(goals):
+        rgb0, depth0 = rig.render(T_w_c0)
+        reference = resize_like_estimator(rgb0, model_hw)
+        scale = mean_point_distance(depth0, rig.K, rig.camera.config.far)
+
+        def predict(rgb, reference=reference):
+            with torch.inference_mode():
+                R, t = predict_T_c_c0(torch, model, reference, resize_like_estimator(rgb, model_hw)[None], symmetric)
+            return R[0], t[0]
+
+        for _ in range(starts // len(goals) + (g < starts % len(goals))):
+            row = servo_free(rig, predict, sample_start(T_w_c0, look_at, kind, rng), scale, T_w_c0=T_w_c0)
+            rows.append({**row, "reference": g})
     rig.close()
     e_t = np.array([r["e_t_mm"] for r in rows])
     e_R = np.array([r["e_R_deg"] for r in rows])
-    return {"starts": starts, "kind": kind, "symmetric": symmetric,
+    return {"starts": len(rows), "kind": kind, "symmetric": symmetric, "references": len(goals),
             "converged": int(sum(r["converged"] for r in rows)),
             "below_1mm": int(np.sum(e_t < 1.0)), "below_1mm_0.5deg": int(np.sum((e_t < 1.0) & (e_R < 0.5))),
             "median_e_t_mm": float(np.median(e_t)), "median_e_R_deg": float(np.median(e_R)),

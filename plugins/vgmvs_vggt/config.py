@@ -183,6 +183,30 @@ def _omega_small() -> OmegaModelConfig:
     )
 
 
+def _omega_small_pair() -> OmegaModelConfig:
+    # vggt_omega_small with two more global inter-frame layers (5: global, global, register, global, global).
+    # In vggt_omega_small the patch tokens of the two frames meet in one global block only (layer 0; the last
+    # block updates the special tokens alone in the pose-only pass); reading the relative pose of two images
+    # needs more patch-to-patch attention across frames. Grown from a vggt_omega_small checkpoint by
+    # ``vgmvs pretrain grow`` (its layers 0, 1, 2 become 0, 2, 4; layers 1 and 3 start near the identity).
+    return OmegaModelConfig(
+        patch_size=16,
+        embed_dim=128,
+        patch_embed=DinoV3Config(depth=2, num_heads=2, ffn_ratio=4.0, n_storage_tokens=4),
+        aggregator=OmegaAggregatorConfig(
+            depth=5,
+            num_heads=2,
+            num_register_tokens=4,
+            register_attention_block_indices=(2,),
+            cached_layer_indices=(0, 2, 4),
+        ),
+        camera_head=OmegaCameraHeadConfig(trunk_depth=2, num_heads=4, ffn_ratio=2.0),
+        dense_head=OmegaDenseHeadConfig(
+            features=32, out_channels=(32, 64, 128, 128), intermediate_layer_idx=(0, 2, 4, 4)
+        ),
+    )
+
+
 def _omega_base() -> OmegaModelConfig:
     # A larger simulator preset (dim 192 = 3 heads of 64, 4 DINOv3 blocks, 4 layers, one register block);
     # about 3x the compute of vggt_omega_small.
@@ -251,6 +275,7 @@ PRESETS: dict[str, object] = {
     "vggt_omega_1b": OmegaModelConfig,
     "vggt_1b": VggtModelConfig,
     "vggt_omega_small": _omega_small,
+    "vggt_omega_small_pair": _omega_small_pair,
     "vggt_omega_base": _omega_base,
     "vggt_omega_tiny": _omega_tiny,
     "vggt_small": _vggt_small,
