@@ -90,7 +90,7 @@ contact:
   physics: {solver_iterations: 150, erp: 0.2, contact_erp: 0.2, friction_erp: 0.2, friction: 0.3,
             collision_margin_mm: 0.05}
   success: {depth_tol_mm: 1.0, lateral_tol_mm: 0.3, angle_tol_deg: 2.0}
-  force: {compliance_center_mm: 17.6}  # the shell's tip, 17.6 mm along the plug axis from the TCP
+  force: {compliance_center_mm: 17.6}  # the shell tip, 17.6 mm along the plug axis from the TCP
 target_object: [laptop, keyboard, touchpad, port, port_tongue, port2, jack, led]
 
 occluders:  # sheets lying on the laptop's front edge (visual only): 25% / 50% of its pixels in the reference view

@@ -44,7 +44,7 @@ class ForceTaskConfig(BaseModel):
     contact_n: float = Field(1.5, gt=0)  # axial load that counts as contact
     push_n: float = Field(4.0, gt=0)  # axial load the admittance holds in contact
     k_axial: float = Field(0.5, ge=0)  # mm/s per N of (push_n - load)
-    k_lateral: float = Field(0.4, ge=0)  # mm/s per N of lateral force
+    k_lateral: float = Field(2.0, ge=0)  # mm/s per N of lateral force
     k_rotation: float = Field(20.0, ge=0)  # deg/s per N m of torque about the compliance centre
     lateral_max_mm: float = Field(1.5, gt=0)  # bound on the lateral admittance offset (it must not wander off)
     rotation_max_deg: float = Field(2.0, gt=0)  # bound on the rotational admittance
@@ -54,7 +54,7 @@ class ForceTaskConfig(BaseModel):
     drop_mm: float = Field(0.6, gt=0)  # axial progress past where the search began: the part is in the opening
     spiral_pitch_mm: float = Field(0.4, gt=0)  # radial growth per turn (below the clearance + chamfer width)
     spiral_speed_mm_s: float = Field(6.0, gt=0)  # tangential speed along the spiral
-    spiral_max_mm: float = Field(2.5, gt=0)  # search radius after which the search gives up
+    spiral_max_mm: float = Field(2.0, gt=0)  # search radius after which the search gives up
     search_push_n: float = Field(2.5, gt=0)  # lighter axial load while searching (the part slides over the top)
     spiral_pause_n: float = Field(6.0, gt=0)  # lateral force above which the spiral waits (an edge caught the
     spiral_pause_s: float = Field(0.3, gt=0)  # part: the admittance follows the chamfer) for at most this long

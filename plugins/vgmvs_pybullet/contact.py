@@ -5,6 +5,7 @@ the wrist force/torque reading, and the contact task with its success check on t
   (``p.changeConstraint``), limited to ``coupling_max_n``. The part's mass and inertia set how stiff the
   coupling is under Bullet's error reduction (a light part lags and tilts under load, a heavy one follows
   hard); the forces never reach the arm's joints, so the arm's own tracking stays what it is without contact.
+  The part's weight is carried by an equal upward force each step (the fingers hold it, not the coupling).
 * Wrench: the sum of the contact forces on the part (normal plus both friction directions, from
   ``p.getContactPoints``), with its torque about the TCP, in the TCP frame: what a wrist F/T sensor between the
   flange and the part measures, less the part's weight and inertia. ``tare()`` stores the reading with no
@@ -79,6 +80,10 @@ class ContactTool:
             p.resetBasePositionAndOrientation(self.body, pos, quat, physicsClientId=cid)
             p.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0], physicsClientId=cid)
         p.changeConstraint(self.constraint, pos, quat, maxForce=self.spec.coupling_max_n, physicsClientId=cid)
+        # the fingers carry the part's weight, not the coupling (applied for the next physics step)
+        com = p.getBasePositionAndOrientation(self.body, physicsClientId=cid)[0]
+        p.applyExternalForce(self.body, -1, [0.0, 0.0, self.spec.mass_kg * self.robot.config.gravity], com,
+                             p.WORLD_FRAME, physicsClientId=cid)
 
     def raw_wrench(self) -> np.ndarray:
         """(6,) force (N) and torque about the TCP (N m) the environment exerts on the part, TCP frame."""
