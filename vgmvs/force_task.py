@@ -14,7 +14,10 @@ frame, gravity compensated) steers the same move:
   (pitch ``spiral_pitch_mm``, ``spiral_speed_mm_s``) in the plane normal to the axis is added to the lateral
   position until the axis advances ``drop_mm`` past where the search began (the part dropped in: "insert",
   the spiral offset is kept; a later stall resumes the spiral) or the spiral reaches ``spiral_max_mm``
-  ("search_exhausted");
+  ("search_exhausted"). The spiral holds still while the part is unsupported (load < ``contact_n``), while
+  the axis advances more than ``drop_rate_mm`` within ``drop_window_s`` (it is sliding in), and for up to
+  ``spiral_pause_s`` while a lateral force above ``spiral_pause_n`` says an edge caught it; in the search the
+  lateral admittance leaks back to zero (``search_leak_s``) unless caught, and the rotation is frozen;
 * done when the axis has travelled ``length_mm`` from the start; "timeout" after ``timeout_s``;
   "excessive_force" / "excessive_torque" as soon as |F| > ``max_force_n`` or |tau| > ``max_torque_nm``.
 
@@ -58,6 +61,8 @@ class ForceTaskConfig(BaseModel):
     search_push_n: float = Field(2.5, gt=0)  # lighter axial load while searching (the part slides over the top)
     spiral_pause_n: float = Field(6.0, gt=0)  # lateral force above which the spiral waits (an edge caught the
     spiral_pause_s: float = Field(0.3, gt=0)  # part: the admittance follows the chamfer) for at most this long
+    drop_window_s: float = Field(0.1, gt=0)  # the axis advancing more than drop_rate_mm within this window
+    drop_rate_mm: float = Field(0.05, gt=0)  # holds the spiral: the part is sliding in
     search_leak_s: float = Field(0.3, gt=0)  # time constant with which the lateral admittance decays in search
     max_force_n: float = Field(40.0, gt=0)  # |F| above this stops the task ("excessive_force")
     max_torque_nm: float = Field(2.0, gt=0)  # |tau| about the TCP above this stops it ("excessive_torque")
@@ -151,7 +156,9 @@ class ForceGuidedInsertion:
                 self.rot = _clip_norm(self.rot + math.radians(cfg.k_rotation) * tau_c * dt,
                                       math.radians(cfg.rotation_max_deg))
             self._paused_s = self._paused_s + dt if caught else 0.0
-            hold = load < cfg.contact_n or (caught and self._paused_s < cfg.spiral_pause_s)
+            recent = [d for (t, d) in self._history if t >= self.t - cfg.drop_window_s]
+            dropping = bool(recent) and self.depth_mm - min(recent) > cfg.drop_rate_mm
+            hold = load < cfg.contact_n or dropping or (caught and self._paused_s < cfg.spiral_pause_s)
             self._update_search(dt, hold=hold)
         self.depth_mm = min(self.depth_mm + v * dt, self.length_mm)
         if self.phase in ("contact", "search", "insert"):
