@@ -59,12 +59,27 @@ class PretrainConfig(_Strict):
     train: TrainConfig = TrainConfig()
 
 
+def _load_by_name_or_file(path: str | Path | None) -> tuple[Path | None, dict]:
+    """A config file or a bundled config's name (``pretrain/vggt_omega_small_pairs``), read, with its input
+    paths (run configs, start weights) resolved as ``vgmvs run`` resolves them: from the config's folder, the
+    current directory, then the bundled data, so a bundled config runs from any folder and from a wheel."""
+    from vgmvs.config import load_yaml
+    from vgmvs.resources import find_config, resolve_config_paths
+
+    if path is None:
+        return None, {}
+    path = find_config(str(path))  # BundledDataError (one line) for a name that is neither
+    data = load_yaml(path)
+    sections = ("data", "extra_data", "references", "train")
+    return path, resolve_config_paths(data, path.parent, sections)
+
+
 def load_pretrain_config(path: str | Path | None, overrides: list[str] | None = None) -> PretrainConfig:
     from pydantic import ValidationError
 
-    from vgmvs.config import apply_overrides, load_yaml
+    from vgmvs.config import apply_overrides
 
-    data = load_yaml(path) if path is not None else {}
+    path, data = _load_by_name_or_file(path)
     data = apply_overrides(data, overrides or [])
     try:
         return PretrainConfig.model_validate(data)
@@ -215,9 +230,10 @@ class StandInConfig(_Strict):
 def load_stand_in_config(path: str | Path | None, overrides: list[str] | None = None) -> StandInConfig:
     from pydantic import ValidationError
 
-    from vgmvs.config import apply_overrides, load_yaml
+    from vgmvs.config import apply_overrides
 
-    data = apply_overrides(load_yaml(path) if path is not None else {}, overrides or [])
+    path, data = _load_by_name_or_file(path)
+    data = apply_overrides(data, overrides or [])
     try:
         return StandInConfig.model_validate(data)
     except ValidationError as err:

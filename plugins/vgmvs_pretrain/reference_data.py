@@ -118,14 +118,36 @@ def _job(args: tuple) -> int:
                                      progress)
 
 
+def check_recipe(task_dir: Path, recipe: dict) -> None:
+    """Existing shards are skipped on a rerun, so a folder rendered with another recipe (spread, views, seed,
+    run config) would silently mix two distributions: refuse it instead. The first call writes ``recipe.json``."""
+    import json
+
+    path = task_dir / "recipe.json"
+    if path.exists():
+        old = json.loads(path.read_text())
+        if old != recipe:
+            changed = sorted(k for k in set(old) | set(recipe) if old.get(k) != recipe.get(k))
+            raise ValueError(f"{task_dir}: its shards were rendered with another {', '.join(changed)}; render this "
+                             "recipe into another --out (or delete the folder)")
+        return
+    task_dir.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(recipe, indent=1, sort_keys=True) + "\n")
+
+
 def generate(cfg, tasks: dict[str, str], model_hw: tuple[int, int], out: Path, shards_per_task: int, seed: int,
              workers: int = 2, progress: bool = True) -> dict:
     """Every missing reference shard of every task into ``out/<task>/``, over ``workers`` processes."""
+    import json
     import multiprocessing as mp
 
     t0 = time.perf_counter()
     jobs = []
+    recipe = json.loads(cfg.model_copy(update={"shards_per_task": 0, "val_shards_per_task": 0}).model_dump_json())
     for i, (task, run_config) in enumerate(tasks.items()):
+        # the shard count may grow (more references are more shards); everything else fixes the distribution
+        check_recipe(out / task, {"references": recipe, "seed": seed, "model_hw": list(model_hw),
+                                  "run_config": str(run_config), "task_index": i})
         for w in range(workers):
             shards = list(range(w, shards_per_task, workers))
             jobs.append((i, run_config, cfg.model_dump_json(), list(model_hw), str(out / task), shards, seed,

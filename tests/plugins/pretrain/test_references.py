@@ -138,3 +138,26 @@ def test_reference_sets_render_resume_and_train(tmp_path, monkeypatch):
     assert summary["train_views"] == 2 * 3
     held_out = summary["held_out"]
     assert held_out["views"] == 3 and "canonical" in held_out  # the curve is the held-out references'
+
+
+def test_stand_in_configs_load_by_name_from_any_folder(tmp_path, monkeypatch):
+    from pathlib import Path
+
+    from vgmvs.config import ConfigError
+
+    monkeypatch.chdir(tmp_path)  # not the checkout: the run configs and weights must come from the bundled data
+    cfg = load_stand_in_config("pretrain/vggt_omega_small_pairs")
+    assert cfg.references is not None
+    assert all(Path(p).is_file() for p in cfg.data.tasks.values())
+    assert Path(cfg.train.init).is_file()
+    with pytest.raises(ConfigError, match="no_such_config"):
+        load_stand_in_config("pretrain/no_such_config")
+
+
+def test_a_reference_folder_refuses_shards_of_another_recipe(tmp_path):
+    from vgmvs_pretrain.reference_data import check_recipe
+
+    check_recipe(tmp_path / "ram_insertion", {"references": {"spread": {"yaw_deg": 40.0}}, "seed": 10})
+    check_recipe(tmp_path / "ram_insertion", {"references": {"spread": {"yaw_deg": 40.0}}, "seed": 10})  # same: ok
+    with pytest.raises(ValueError, match="rendered with another references"):
+        check_recipe(tmp_path / "ram_insertion", {"references": {"spread": {"yaw_deg": 180.0}}, "seed": 10})
