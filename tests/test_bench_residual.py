@@ -29,9 +29,9 @@ def test_same_seed_same_residual_and_seeds_differ_by_trial():
 
 
 def test_bundled_configs_load_and_the_table_counts():
-    bench = load_residual_bench("bench/contact")
+    bench = load_residual_bench("contact/residual")
     assert set(bench.tasks) == {"ram_insertion", "cable_insertion"}
-    assert load_residual_bench("bench/contact_tilt").angle_deg == (0.2, 1.0)
+    assert load_residual_bench("contact/residual_tilt").angle_deg == (0.2, 1.0)
     rows = [{"task": "ram_insertion", "mode": "force_guided", "bin": [0.1, 0.3], "success": ok} for ok in (1, 1, 0)]
     table = format_table(bench, rows)
     assert "| RAM insertion | force guided | 67 % (2/3) |" in table

@@ -7,7 +7,7 @@ times a rotation of ``angle_deg`` (uniform in the range) about a uniformly drawn
 The same seeds are used for every mode, so open loop and force-guided see the same residuals. The world is
 built once per (task, mode); every trial resets the robot (and the part) and tares the wrench.
 
-``vgmvs contact-bench configs/bench/contact.yaml`` runs it and writes ``results.jsonl`` and ``table.md``.
+``vgmvs contact-bench configs/contact/residual.yaml`` runs it and writes ``results.jsonl`` and ``table.md``.
 """
 
 from __future__ import annotations

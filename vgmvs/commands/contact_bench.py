@@ -40,7 +40,7 @@ def cmd_contact_bench(args: argparse.Namespace) -> int:
 def register(subparsers) -> None:
     p = subparsers.add_parser("contact-bench", help="task success against a residual: open loop vs force-guided",
                               description=__doc__.split("\n\n")[0])
-    p.add_argument("config", help="residual bench YAML or a bundled name (bench/contact)")
+    p.add_argument("config", help="residual bench YAML or a bundled name (contact/residual)")
     p.add_argument("--out", default="runs/contact_bench", help="output folder (default: runs/contact_bench)")
     p.add_argument("--trials", type=int, default=None, help="trials per (task, mode, bin), overriding the config")
     p.add_argument("--tasks", default=None, help="comma-separated task names (default: all)")

@@ -15,7 +15,7 @@ pytest.importorskip("pybullet")
 @pytest.fixture(scope="module")
 def cable_contact():
     """The bench's cable task (oracle, no rendering), built once for the module."""
-    bench = load_residual_bench("configs/bench/contact.yaml")
+    bench = load_residual_bench("configs/contact/residual.yaml")
     cfg = parse_run_config(bench.tasks["cable_insertion"].run)
     cfg.trial.perturbation = "none"  # start at the target: the oracle converges at once
     parts = build_components(cfg)
