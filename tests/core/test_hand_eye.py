@@ -178,3 +178,30 @@ def test_bundled_configs_validate(registry, name):
     if cfg.scene is not None:
         resolve_component("scene", cfg.scene, registry, str(path))
     assert cfg.plan.poses <= 20
+
+
+def test_a_robot_mount_can_name_the_calibration_file(tmp_path, capsys):
+    """`robot: {mount: he.yaml}` (relative to the run config): the robot's T_e_c is the file's; a missing file
+    is one error line naming the field."""
+    import yaml
+
+    from vgmvs.calibration.procedure import write_hand_eye
+    from vgmvs.cli import load_run_config_arg, main
+    from vgmvs.runner import build_components
+
+    T = se3.make(se3.rotvec_to_matrix(np.array([0.02, -0.01, 0.03])), [0.001, 0.052, -0.002])
+    write_hand_eye({"T_e_c": T.tolist()}, tmp_path / "he.yaml")
+    run = load_yaml(ROOT / "configs" / "kinematic_oracle.yaml")
+    run["robot"]["mount"] = "he.yaml"
+    (tmp_path / "run.yaml").write_text(yaml.safe_dump(run))
+    cfg, _ = load_run_config_arg(str(tmp_path / "run.yaml"), [])
+    parts = build_components(cfg)
+    try:
+        np.testing.assert_allclose(parts.robot.T_e_c, T, atol=1e-9)
+    finally:
+        parts.close()
+    run["robot"]["mount"] = "missing_he.yaml"
+    (tmp_path / "bad.yaml").write_text(yaml.safe_dump(run))
+    assert main(["validate", str(tmp_path / "bad.yaml")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "robot.mount" in err[0] and "missing_he.yaml" in err[0], err
