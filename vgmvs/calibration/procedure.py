@@ -264,8 +264,8 @@ def write_hand_eye(doc: dict[str, Any], path: str | Path, command: list[str] | N
     if command:
         head.append("# " + " ".join(command))
     head += ["# T_e_c: the camera in the TCP frame (4x4, metres); `mount:` is the same pose for a robot section.",
-             "# The fine-tune's hand-eye start takes this file (`train.T_e_c_init: THIS_FILE`), and so does",
-             "# `vgmvs adapt` (`T_e_c: THIS_FILE`); docs/hand_eye.md"]
+             "# A robot's mount takes this file (`mount: THIS_FILE`), so do the fine-tune's hand-eye start",
+             "# (`train.T_e_c_init: THIS_FILE`) and `vgmvs adapt` (`T_e_c: THIS_FILE`); docs/hand_eye.md"]
     path.write_text("\n".join(head) + "\n" + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None,
                                                              width=120))
     return path

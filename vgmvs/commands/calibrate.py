@@ -95,8 +95,8 @@ def cmd_hand_eye(args: argparse.Namespace) -> int:
         print(json.dumps(doc, indent=2))
     else:
         print(format_report(doc))
-        print(f"wrote {out}: its mount: block goes into a robot section; the fine-tune takes "
-              f"train.T_e_c_init: {out}, vgmvs adapt T_e_c: {out}")
+        print(f"wrote {out}; use it as a robot's mount: {out}, the fine-tune's train.T_e_c_init: {out} or "
+              f"vgmvs adapt's T_e_c: {out}")
     return 0
 
 
