@@ -3,8 +3,7 @@
 #   pip install "vgmvs[franka,realsense]"
 #   vgmvs teach configs/real/franka_teach.yaml --out taught/target --collect
 # The robot block is the one of configs/real/franka.yaml (keep them the same: the run servoes with this mount).
-scene:
-  type: real_cell  # the real world: nothing to build, the target is the pose you teach
+# No scene: the world is the real one and the target is the pose you teach.
 robot:
   type: franka
   host: 127.0.0.1  # PLACEHOLDER: the robot's FCI address (the Control box's "robot network" address)

@@ -1,10 +1,8 @@
-"""Registers the ``realsense`` camera, the ``franka`` and ``ur`` robots and the ``real_cell`` scene. No SDK is
-imported here."""
+"""Registers the ``realsense`` camera and the ``franka`` and ``ur`` robots. No SDK is imported here."""
 
 from __future__ import annotations
 
 from vgmvs.hookspecs import hookimpl
-from vgmvs_hardware.cell import RealCell, RealCellConfig
 from vgmvs_hardware.config import FrankaConfig, RealsenseConfig, URConfig
 
 
@@ -17,4 +15,3 @@ def vgmvs_register(registry) -> None:
     registry.add_camera("realsense", RealsenseCamera, RealsenseConfig)
     registry.add_robot("franka", FrankaRobot, FrankaConfig)
     registry.add_robot("ur", URRobot, URConfig)
-    registry.add_scene("real_cell", RealCell, RealCellConfig)

@@ -1,18 +1,23 @@
 """``ur``: a Universal Robots arm (CB3 / e-Series) through RTDE with ur_rtde, with any registered camera.
 
-- ``command`` sets the goal; ``advance(dt)`` streams ``servoL`` setpoints toward it at ``frequency_hz``, timed by
-  the SDK's ``initPeriod`` / ``waitPeriod``. Each setpoint is at most ``max_linear_speed`` / ``max_angular_speed``
+- A servo thread streams ``servoL`` setpoints toward the newest goal at ``frequency_hz``, timed by the SDK's
+  ``initPeriod`` / ``waitPeriod``, from connect to close: the arm keeps moving while the loop captures and
+  estimates. ``command`` only sets the goal. Each setpoint is at most ``max_linear_speed`` / ``max_angular_speed``
   times the period from the last one, and the controller's servo (lookahead filter, gain) follows the stream.
+  All control-interface calls that move the arm (``servoL``, ``servoStop``) are made under one lock.
 - Poses are the TCP configured on the pendant in the base frame: ``[x, y, z, rx, ry, rz]`` (metres, rotation
   vector), converted to and from T_w_e.
 - Errors: ``isProtectiveStopped`` -> ``protective_stop``, ``isEmergencyStopped`` -> ``emergency_stop``, a lost
-  RTDE link -> ``connection_lost``, the control script no longer running -> ``robot_error``.
-- Recovery (``recover: true``): ``reset`` reconnects a lost link, and after a protective stop unlocks it through
-  the dashboard server and uploads the control script again. An emergency stop needs a person; it stays an error.
+  RTDE link -> ``connection_lost``, the control script no longer running or a refused ``servoL`` (the servo
+  thread's error) -> ``robot_error``; ``advance`` checks them every 2 ms.
+- Recovery (``recover: true``): ``reset`` pauses the stream, reconnects a lost link, and after a protective stop
+  unlocks it through the dashboard server and uploads the control script again; an emergency stop needs a person
+  and stays an error. Then a blocking ``moveL``, and the stream resumes.
 """
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 import numpy as np
@@ -45,6 +50,81 @@ def matrix_to_pose(T: np.ndarray) -> list[float]:
     return [float(v) for v in (*T[:3, 3], *se3.matrix_to_rotvec(T[:3, :3]))]
 
 
+def next_setpoint(T_w_s: np.ndarray, T_w_goal: np.ndarray, period: float, v_max: float, w_max: float) -> np.ndarray:
+    """The setpoint T_w_s moved toward the goal by at most v_max / w_max (m/s, rad/s) times ``period`` (s)."""
+    T_s_goal = se3.inv(T_w_s) @ T_w_goal
+    dist, ang = se3.translation_norm(T_s_goal), se3.angle(T_s_goal)
+    factor = min(1.0, v_max * period / dist if dist > 0 else 1.0, w_max * period / ang if ang > 0 else 1.0)
+    return T_w_goal.copy() if factor >= 1.0 else se3.interpolate(T_w_s, T_w_goal, factor)
+
+
+class ServoStream:
+    """The thread that sends one ``servoL`` setpoint per RTDE period toward the newest goal (none: it idles)."""
+
+    def __init__(self, robot: URRobot) -> None:
+        self.robot = robot
+        self.lock = threading.Lock()  # goal, setpoint and every servoL / servoStop
+        self.goal: np.ndarray | None = None
+        self.setpoint: np.ndarray | None = None
+        self.error: RobotError | None = None
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def start(self) -> None:
+        if self._thread is not None:
+            return
+        self._stop.clear()
+        self.error = None
+        self._thread = threading.Thread(target=self._run, name="vgmvs-ur-servo", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        if self._thread is None:
+            return
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+        self._thread = None
+
+    def set_goal(self, T_w_e_goal: np.ndarray, T_w_e_now: np.ndarray) -> None:
+        with self.lock:
+            if self.setpoint is None:
+                self.setpoint = T_w_e_now
+            self.goal = T_w_e_goal.copy()
+
+    def halt(self, control: Any) -> None:
+        """No goal any more, and the controller's servo stopped (no setpoint is in flight: same lock)."""
+        with self.lock:
+            self.goal = self.setpoint = None
+            control.servoStop()
+
+    def _run(self) -> None:
+        robot, cfg = self.robot, self.robot.config
+        control = robot._c
+        period = 1.0 / cfg.frequency_hz
+        t_last = robot.time()
+        try:
+            while not self._stop.is_set():
+                start = control.initPeriod()
+                now = robot.time()
+                # the step follows the time that passed (one period, unless a period overran; capped at two so
+                # a stall is not made up in one jump)
+                dt, t_last = min(now - t_last, 2.0 * period), now
+                with self.lock:
+                    if self.goal is not None and dt > 0:
+                        self.setpoint = next_setpoint(self.setpoint, self.goal, dt, cfg.max_linear_speed,
+                                                      cfg.max_angular_speed)
+                        if not control.servoL(matrix_to_pose(self.setpoint), 0.0, 0.0, period,
+                                              cfg.servo_lookahead_s, cfg.servo_gain):
+                            self.goal = self.setpoint = None
+                            raise RobotError("servoL was refused (a stop, or the control script ended)",
+                                             reason="robot_error")
+                control.waitPeriod(start)
+        except RobotError as exc:
+            self.error = exc
+        except Exception as exc:  # a dead stream must surface in the loop, not in a thread's traceback
+            self.error = RobotError(f"the servo stream failed: {type(exc).__name__}: {exc}", reason="robot_error")
+
+
 class URRobot(HardwareArm):
     """See the module docstring."""
 
@@ -55,8 +135,7 @@ class URRobot(HardwareArm):
         self._control_mod, self._receive_mod, self._dashboard_mod = _sdk()
         self._c: Any = None  # RTDEControlInterface
         self._r: Any = None  # RTDEReceiveInterface
-        self._goal: np.ndarray | None = None
-        self._setpoint: np.ndarray | None = None
+        self.stream = ServoStream(self)
         super().__init__(config)
 
     def _connect(self) -> None:
@@ -67,8 +146,10 @@ class URRobot(HardwareArm):
         except RuntimeError as exc:
             raise RobotError(f"cannot connect to the UR at {cfg.host}: {exc} (remote control on? "
                              "docs/real_robot.md)", reason="connection_lost") from None
+        self.stream.start()
 
     def _disconnect(self) -> None:
+        self.stream.stop()
         if self._c is not None:
             try:
                 self._c.servoStop()
@@ -84,9 +165,7 @@ class URRobot(HardwareArm):
         return pose_to_matrix(self._r.getActualTCPPose())
 
     def _send(self, T_w_e_goal: np.ndarray) -> None:
-        if self._setpoint is None:
-            self._setpoint = self._read_pose()
-        self._goal = T_w_e_goal.copy()
+        self.stream.set_goal(T_w_e_goal, self._read_pose())
 
     def _check(self) -> None:
         if not (self._r.isConnected() and self._c.isConnected()):
@@ -96,31 +175,10 @@ class URRobot(HardwareArm):
         if self._r.isProtectiveStopped():
             raise RobotError("the UR is protective-stopped (safety limit or contact); reset() unlocks it",
                              reason="protective_stop")
+        if self.stream.error is not None:
+            raise self.stream.error
         if not self._c.isProgramRunning():
             raise RobotError("the RTDE control script stopped running (the pendant took over?)", reason="robot_error")
-
-    def _next_setpoint(self, period: float) -> np.ndarray:
-        """The newest setpoint moved toward the goal by at most the speed limits times one period."""
-        cfg = self.config
-        T_s_goal = se3.inv(self._setpoint) @ self._goal
-        dist, ang = se3.translation_norm(T_s_goal), se3.angle(T_s_goal)
-        factor = min(1.0, cfg.max_linear_speed * period / dist if dist > 0 else 1.0,
-                     cfg.max_angular_speed * period / ang if ang > 0 else 1.0)
-        return self._goal.copy() if factor >= 1.0 else se3.interpolate(self._setpoint, self._goal, factor)
-
-    def _track(self, until: float) -> None:
-        cfg = self.config
-        period = 1.0 / cfg.frequency_hz
-        while self.time() < until:
-            start = self._c.initPeriod()
-            self._check()
-            if self._goal is not None:
-                self._setpoint = self._next_setpoint(period)
-                if not self._c.servoL(matrix_to_pose(self._setpoint), 0.0, 0.0, period, cfg.servo_lookahead_s,
-                                      cfg.servo_gain):
-                    self._check()
-                    raise RobotError("servoL was refused", reason="robot_error")
-            self._c.waitPeriod(start)
 
     def _recover(self) -> None:
         cfg = self.config
@@ -146,16 +204,16 @@ class URRobot(HardwareArm):
 
     def _move_to(self, T_w_e: np.ndarray) -> None:
         cfg = self.config
+        self.stream.stop()  # moveL and servoL do not mix; the stream resumes after the move
+        self.stream.halt(self._c)
         if cfg.recover:
             self._recover()
         self._check()
-        self._c.servoStop()
         if not self._c.moveL(matrix_to_pose(T_w_e), cfg.reset_speed, cfg.reset_acceleration):
             self._check()
             raise RobotError("moveL to the reset pose was refused", reason="unreachable")
-        self._goal = self._setpoint = None
+        self.stream.start()
 
     def _halt(self) -> None:
         if self._c is not None:
-            self._c.servoStop()
-        self._goal = self._setpoint = None
+            self.stream.halt(self._c)

@@ -10,6 +10,7 @@ target at the speed limits as the clock advances.
 from __future__ import annotations
 
 import datetime
+import threading
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict
@@ -22,16 +23,51 @@ HOME = se3.make(se3.rotvec_to_matrix(np.array([np.pi, 0.0, 0.0])), np.array([0.4
 
 
 class SimClock:
-    """Simulated seconds; ``sleep`` advances them (the plugins' arm.CLOCK during a test)."""
+    """Simulated seconds, shared by the plugins (arm.CLOCK) and the fakes.
+
+    Alone, ``sleep`` advances the time. While a fake UR controller drives it (the ur plugin's servo thread in
+    ``waitPeriod``), time passes only while the test's thread sleeps, one RTDE period per ``waitPeriod``, so a run
+    does the same on every machine however the threads are scheduled.
+    """
 
     def __init__(self) -> None:
         self.t = 1000.0
+        self.cond = threading.Condition()
+        self.drivers = 0  # connected fake UR controllers
+        self.until: float | None = None  # the sleeping thread's wake-up time
 
     def now(self) -> float:
         return self.t
 
     def sleep(self, seconds: float) -> None:
-        self.t += max(0.0, seconds)
+        if seconds <= 0:
+            return
+        with self.cond:
+            target = self.t + seconds
+            if not self.drivers:
+                self.t = target
+                return
+            self.until = target
+            self.cond.notify_all()
+            while self.t < target:  # no tolerance: a sleep shorter than round-off still takes a period
+                if not self.cond.wait(timeout=10.0):
+                    raise RuntimeError("the simulated clock stalled: no servo thread drives it")
+            self.until = None
+
+    def advance(self, seconds: float) -> None:
+        """Time a blocking vendor move (moveL) takes."""
+        with self.cond:
+            self.t += max(0.0, seconds)
+            self.cond.notify_all()
+
+    def tick(self, period: float) -> None:
+        """One RTDE period, if a thread waits for time to pass; else return soon (the caller may be stopping)."""
+        with self.cond:
+            if self.until is None or self.t >= self.until:
+                self.cond.wait(timeout=0.02)
+            if self.until is not None and self.t < self.until:
+                self.t += period
+                self.cond.notify_all()
 
 
 class KinematicArm:
@@ -43,8 +79,13 @@ class KinematicArm:
         self.target = T.copy()
         self.v, self.w = 1.0, 2.0  # m/s, rad/s
         self._t = clock.now()
+        self._lock = threading.Lock()
 
     def step(self) -> np.ndarray:
+        with self._lock:  # the ur plugin's servo thread and the test's thread both move and read it
+            return self._step()
+
+    def _step(self) -> np.ndarray:
         dt, self._t = self.clock.now() - self._t, self.clock.now()
         T_rel = se3.inv(self.T) @ self.target
         d, a = se3.translation_norm(T_rel), se3.angle(T_rel)
@@ -179,7 +220,11 @@ class FakeRTDEControl:
 
     def __init__(self, hostname, frequency=-1.0, flags=1, ur_cap_port=50002, rt_priority=0):
         assert hostname == "127.0.0.1", "tests connect to nothing but 127.0.0.1"
+        self.box = type(self).box  # kept: the close at a test's teardown may come after the fixture's undo
         self.frequency = frequency if frequency > 0 else 500.0
+        with self.box.clock.cond:
+            self.box.clock.drivers += 1
+        self._connected = True
 
     def isConnected(self):
         return self.box.connected
@@ -200,8 +245,7 @@ class FakeRTDEControl:
         return datetime.timedelta(seconds=self.box.clock.now())
 
     def waitPeriod(self, arg0):
-        end = arg0.total_seconds() + 1.0 / self.frequency
-        self.box.clock.sleep(end - self.box.clock.now())
+        self.box.clock.tick(1.0 / self.frequency)
 
     def servoL(self, arg0, arg1, arg2, arg3, arg4, arg5):
         if self.box.protective_stop or not self.box.script_running:
@@ -222,14 +266,17 @@ class FakeRTDEControl:
         self.box.arm.target = _vec_to_T(pose)
         self.box.arm.v = speed
         while not self.box.arm.reached():
-            self.box.clock.sleep(0.002)
+            self.box.clock.advance(0.002)
         return True
 
     def stopScript(self):
         self.box.script_running = False
 
     def disconnect(self):
-        pass
+        if self._connected:
+            self._connected = False
+            with self.box.clock.cond:
+                self.box.clock.drivers -= 1
 
 
 class FakeRTDEReceive:
@@ -238,6 +285,7 @@ class FakeRTDEReceive:
     def __init__(self, hostname, frequency=-1.0, variables=(), verbose=False, use_upper_range_registers=False,
                  rt_priority=0):
         assert hostname == "127.0.0.1", "tests connect to nothing but 127.0.0.1"
+        self.box = type(self).box
 
     def getActualTCPPose(self):
         T = self.box.arm.step()

@@ -102,10 +102,10 @@ def test_the_example_configs_validate(vendor, registry, capsys):
     assert main(["validate", str(real / f"{vendor}.yaml")]) == 0
     assert f"robot      {vendor}" in capsys.readouterr().out
     data = yaml.safe_load((real / f"{vendor}_teach.yaml").read_text())
-    cfg, safety = _parse(data, "teach.yaml")  # what `vgmvs teach` reads
+    cfg, safety, has_scene = _parse(data, "teach.yaml")  # what `vgmvs teach` reads
     assert safety.workspace_min is not None  # a box of the cell, not the default around the target
+    assert not has_scene  # the real world: nothing to build
     robot = resolve_component("robot", cfg.robot, registry, "teach.yaml")
     assert robot.config.camera.type == "realsense" and robot.config.host == "127.0.0.1"
-    assert resolve_component("scene", cfg.scene, registry, "teach.yaml").entry.name == "real_cell"
     run = yaml.safe_load((real / f"{vendor}.yaml").read_text())
     assert run["robot"]["mount"] == data["robot"]["mount"]  # the run servoes with the mount the dataset has

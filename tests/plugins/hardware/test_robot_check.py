@@ -37,8 +37,10 @@ def test_on_the_fakes_it_measures_the_camera_rate_and_latency(fake_franky, ur_bo
     assert main(["robot", "check", str(path), "--frames", "6", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["camera_rate_hz"] == pytest.approx(90.0, rel=1e-6)  # the fake camera's 90 Hz, back to back
-    assert report["exposure_to_frame_ms"]["median"] == pytest.approx(4.0, abs=1e-6)  # its 4 ms latency
-    assert report["exposure_to_command_ms"]["median"] == pytest.approx(4.0, abs=1e-6)
+    # its 4 ms latency; with the ur fake the simulated clock moves in whole 2 ms RTDE periods (fakes.SimClock)
+    slack = 1e-6 if robot["type"] == "franka" else 2.0
+    assert 4.0 - 1e-6 <= report["exposure_to_frame_ms"]["median"] <= 4.0 + slack
+    assert 4.0 - 1e-6 <= report["exposure_to_command_ms"]["median"] <= 4.0 + slack
     assert report["tcp_position_m"] == pytest.approx([0.45, 0.0, 0.35], abs=1e-9)
     if robot["type"] == "franka":  # it held the measured pose: every move targets it
         assert len(fake_franky.last.moves) == 6

@@ -59,8 +59,8 @@ def test_the_vgmvs_config_drives_pybullet_and_with_the_robot_block_swapped_the_f
             sent = [T for _, T, asynchronous, holds in fake_franky.last.moves if holds and asynchronous]
             np.testing.assert_allclose(np.array(sent), np.array(commanded), atol=1e-12)
         else:  # servoL setpoints at 500 Hz, rate-limited, head for the commanded goals
-            # setpoints flow while advance() waits out the tick: a 90 Hz camera leaves most of each 30 Hz tick
-            assert len(ur_box.servo) >= 8 * (len(commanded) - 1), len(ur_box.servo)
+            # the servo thread streams all along (the simulated clock moves only in the test's sleeps)
+            assert len(ur_box.servo) >= 16 * (len(commanded) - 1), len(ur_box.servo)
             first, last = (se3.make(se3.rotvec_to_matrix(np.array(p[3:])), np.array(p[:3]))
                            for p in (ur_box.servo[0][1], ur_box.servo[-1][1]))
             for part in (se3.translation_norm, se3.angle):
@@ -69,13 +69,15 @@ def test_the_vgmvs_config_drives_pybullet_and_with_the_robot_block_swapped_the_f
         assert se3.translation_norm(se3.inv(T_start) @ parts.scene.target_ee_pose()) > 1e-3
 
 
-def test_collect_spiral_runs_on_a_hardware_arm_through_the_robot_interface(fake_franky, hw_registry, tmp_path):
+@pytest.mark.parametrize("arm", ["franka", "ur"])
+def test_collect_spiral_runs_on_a_hardware_arm_through_the_robot_interface(fake_franky, ur_box, hw_registry, tmp_path,
+                                                                           arm):
     from vgmvs.collect import collect, parse_collect_config
     from vgmvs.dataset import SceneDataset
 
     cfg = parse_collect_config({
         "scene": {"type": "kinematic_scene", "target": {"position": [0.45, 0.0, 0.35], "quat_xyzw": [1, 0, 0, 0]}},
-        "robot": {**ARMS["franka"], "max_linear_speed": 0.1},
+        "robot": {**ARMS[arm], "max_linear_speed": 0.1},
         "spiral": {"r_max_mm": 20, "length_mm": 40, "turns": 1, "duration_s": 2.0, "camera_fps": 10},
         "capture": {"control_hz": 100, "progress": False, "max_path_error_mm": 5.0},
     })
@@ -83,13 +85,17 @@ def test_collect_spiral_runs_on_a_hardware_arm_through_the_robot_interface(fake_
     assert summary.complete, summary.status
     ds = SceneDataset(tmp_path / "ds")
     assert len(ds) == cfg.n_planned() == 21
-    moves = fake_franky.last.moves
-    assert len([m for m in moves if m[3]]) >= 150  # the spiral streamed as held Cartesian targets at 100 Hz
+    if arm == "franka":  # the spiral streamed as held Cartesian targets at 100 Hz
+        assert len([m for m in fake_franky.last.moves if m[3]]) >= 150
+    else:  # ... as servoL setpoints at 500 Hz
+        assert len(ur_box.servo) >= 750
+    # the labels (measured TCP poses at exposure) follow the planned spiral
+    assert max(row["path_error_mm"] for row in ds.rows) < 5.0
 
 
 def test_teach_and_collect_with_the_example_teach_config_on_the_fake(fake_franky, hw_registry, monkeypatch, tmp_path,
                                                                     capsys):
-    """configs/real/franka_teach.yaml (real_cell scene) on the franka fake: the taught target, then the spiral."""
+    """configs/real/franka_teach.yaml (no scene) on the franka fake: the taught target, then the spiral."""
     from vgmvs import plugins
     from vgmvs.cli import main
     from vgmvs.dataset import SceneDataset

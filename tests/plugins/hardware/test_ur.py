@@ -15,12 +15,23 @@ pytest.importorskip("rtde_control")
 MOUNT = {"position": [0.0, 0.06, 0.02], "quat_xyzw": [0.0, 0.0, 0.0, 1.0]}
 
 
+MADE = []
+
+
+@pytest.fixture(autouse=True)
+def _close_robots():
+    yield
+    while MADE:  # each robot runs a servo thread until it is closed
+        MADE.pop().close()
+
+
 def _robot(hw_registry, **options):
     cfg = parse_run_config({"scene": {"type": "kinematic_scene"}, "estimator": {"type": "oracle"},
                             "robot": {"type": "ur", "host": "127.0.0.1", "mount": MOUNT,
                                       "camera": {"type": "fake_camera"}, **options}})
     r = resolve_component("robot", cfg.robot, hw_registry, "test.yaml")
-    return r.entry.cls(r.config)
+    MADE.append(r.entry.cls(r.config))
+    return MADE[-1]
 
 
 def test_pose_conversion_round_trips():
