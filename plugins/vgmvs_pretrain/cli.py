@@ -170,6 +170,15 @@ def cmd_scene_eval(args) -> int:
     model = load_checkpoint(args.weights)
     result = {"plain": evaluate(torch, model, val, cfg.train.eval_views),
               "symmetric": evaluate(torch, model, val, cfg.train.eval_views, symmetric=True)}
+    if cfg.references is not None:  # the held-out references (the pair-reading curve's set)
+        from vgmvs_pretrain.reference_views import ReferenceSets
+
+        refs = ReferenceSets(data_dir / "val_references", list(cfg.data.tasks), cfg.references.val_shards_per_task,
+                             cfg.train.points).shards
+        n = cfg.references.views_per_reference
+        result = {"held_out_references": {"plain": evaluate(torch, model, refs, n),
+                                          "symmetric": evaluate(torch, model, refs, n, symmetric=True)},
+                  "canonical": result}
     print(json.dumps(result, indent=2))
     return 0
 

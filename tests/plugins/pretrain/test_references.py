@@ -1,5 +1,6 @@
 """Reference sets: references drawn over the workspace, moved-target views, pair labels, and training on them."""
 
+import json
 import math
 
 import numpy as np
@@ -111,18 +112,19 @@ def test_a_moved_target_view_at_the_reference_shows_the_object_where_the_referen
     np.testing.assert_array_equal(back, ref)  # restore() puts the object back
 
 
-def test_reference_sets_render_resume_and_train(tmp_path, monkeypatch):
+def test_reference_sets_render_resume_and_train(tmp_path, monkeypatch, capsys):
     from vgmvs_pretrain.cli import _stand_in_data
     from vgmvs_pretrain.reference_data import reference_file
     from vgmvs_pretrain.scene_train import train
 
     monkeypatch.chdir(folder("configs").parent)
-    cfg = load_stand_in_config(str(folder("configs") / "pretrain" / "vggt_omega_small_pairs.yaml"), [
+    overrides = [
         "data.tasks={ram_insertion: configs/ram_insertion_oracle.yaml}", "data.views_per_shard=2",
         "val_shards_per_task=1", "references.shards_per_task=2", "references.val_shards_per_task=1",
         "references.views_per_reference=3", "references.p_moved=0.5", "references.views.t_approach_m=[0.02, 0.05]",
         "train.batch_size=4", "train.time_budget_min=0.05", "train.eval_views=2", "train.warmup_steps=1",
-        "train.p_view_pair=0.5"])
+        "train.p_view_pair=0.5"]
+    cfg = load_stand_in_config("pretrain/vggt_omega_small_pairs", overrides)
     data = tmp_path / "data"
     report = _stand_in_data(cfg, data, workers=1)
     assert "train" not in report  # p_canonical 0: the task's own reference is not rendered for training
@@ -138,6 +140,14 @@ def test_reference_sets_render_resume_and_train(tmp_path, monkeypatch):
     assert summary["train_views"] == 2 * 3
     held_out = summary["held_out"]
     assert held_out["views"] == 3 and "canonical" in held_out  # the curve is the held-out references'
+    from vgmvs.cli import main
+
+    args = ["pretrain", "scene-eval", "pretrain/vggt_omega_small_pairs", "--weights",
+            str(tmp_path / "run" / "model.safetensors"), "--out", str(tmp_path), "--workers", "1"]
+    capsys.readouterr()
+    assert main(args + [a for o in overrides for a in ("--set", o)]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["held_out_references"]["plain"]["views"] == 3 and "symmetric" in report["canonical"]
 
 
 def test_stand_in_configs_load_by_name_from_any_folder(tmp_path, monkeypatch):
