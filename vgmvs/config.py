@@ -1,8 +1,9 @@
 """Run configs: YAML -> pydantic, ``--set a.b=c`` overrides, per-component validation.
 
 A run config has the sections ``scene``, ``robot``, ``estimator``, ``adapter`` (optional), ``controller``,
-``loop``, ``trial``, ``record`` and ``safety``. Component sections pick a registered component with ``type``; their other
-fields are validated by that component's own config class (``extra="forbid"``), so a typo fails with its path.
+``loop``, ``trial``, ``record`` and ``safety``. Component sections pick a registered component with ``type``;
+their other fields are validated by that component's own config class (``extra="forbid"``), so a typo fails with
+its path.
 """
 
 from __future__ import annotations
