@@ -26,7 +26,7 @@ from vgmvs import se3
 from vgmvs_pretrain.datagen import mean_point_distance, resize_like_estimator
 from vgmvs_pretrain.offsets import sample_offset_view
 from vgmvs_pretrain.references import approach_axis_w, other_parts, sample_reference
-from vgmvs_pretrain.scene_data import _atomic_savez, depth_label, input_intrinsics
+from vgmvs_pretrain.scene_data import _atomic_savez, depth_label, input_intrinsics, render_jobs
 
 
 def reference_file(task_dir: Path, index: int) -> Path:
@@ -139,7 +139,6 @@ def generate(cfg, tasks: dict[str, str], model_hw: tuple[int, int], out: Path, s
              workers: int = 2, progress: bool = True) -> dict:
     """Every missing reference shard of every task into ``out/<task>/``, over ``workers`` processes."""
     import json
-    import multiprocessing as mp
 
     t0 = time.perf_counter()
     jobs = []
@@ -152,10 +151,4 @@ def generate(cfg, tasks: dict[str, str], model_hw: tuple[int, int], out: Path, s
             shards = list(range(w, shards_per_task, workers))
             jobs.append((i, run_config, cfg.model_dump_json(), list(model_hw), str(out / task), shards, seed,
                          progress and w == 0))
-    if workers == 1:
-        views = sum(_job(j) for j in jobs)
-    else:
-        with mp.get_context("spawn").Pool(workers) as pool:
-            views = sum(pool.map(_job, jobs, chunksize=1))
-    seconds = time.perf_counter() - t0
-    return {"views_rendered": views, "seconds": seconds, "views_per_s": views / seconds if seconds > 0 else 0.0}
+    return render_jobs(_job, jobs, workers, t0)

@@ -128,18 +128,24 @@ def _job(args: tuple) -> int:
 
 def generate(cfg, out: Path, workers: int = 2, progress: bool = True) -> dict:
     """Every missing shard of every task, spread over ``workers`` processes; returns views and wall time."""
-    import multiprocessing as mp
-
     t0 = time.perf_counter()
     jobs = []
     for i, (task, run_config) in enumerate(cfg.tasks.items()):
         for w in range(workers):
             shards = list(range(w, cfg.shards_per_task, workers))
             jobs.append((i, run_config, cfg.model_dump_json(), str(out / task), shards, progress and w == 0))
+    return render_jobs(_job, jobs, workers, t0)
+
+
+def render_jobs(job, jobs: list, workers: int, t0: float) -> dict:
+    """Run rendering jobs (each returns the views it rendered) in this process or over ``workers`` spawned ones;
+    the views and the wall time since ``t0``."""
+    import multiprocessing as mp
+
     if workers == 1:
-        views = sum(_job(j) for j in jobs)
+        views = sum(job(j) for j in jobs)
     else:
         with mp.get_context("spawn").Pool(workers) as pool:
-            views = sum(pool.map(_job, jobs, chunksize=1))
+            views = sum(pool.map(job, jobs, chunksize=1))
     seconds = time.perf_counter() - t0
     return {"views_rendered": views, "seconds": seconds, "views_per_s": views / seconds if seconds > 0 else 0.0}

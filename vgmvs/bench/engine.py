@@ -137,6 +137,8 @@ def run_plan(todo: list[TrialSpec], out_dir: Path, *, workers: int = 1, reuse: s
     inputs = {t.id: input_digests(t.run) for t in todo}
     with open(out_dir / LOG_NAME, "a") as log:
         def finish(rec: dict[str, Any]) -> None:
+            if rec.get("reason") == "interrupted":  # Ctrl-C inside a trial's loop (it stopped the arm and
+                raise KeyboardInterrupt  # returned): the bench stops too, and the cut-short trial is not kept
             rec.setdefault("trial_fingerprint", fingerprints.get(rec["id"]))
             rec.setdefault("inputs", inputs.get(rec["id"]))
             _append(log, rec)
