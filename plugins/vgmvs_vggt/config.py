@@ -189,22 +189,12 @@ def _omega_small_pair() -> OmegaModelConfig:
     # block updates the special tokens alone in the pose-only pass); reading the relative pose of two images
     # needs more patch-to-patch attention across frames. Grown from a vggt_omega_small checkpoint by
     # ``vgmvs pretrain grow`` (its layers 0, 1, 2 become 0, 2, 4; layers 1 and 3 start near the identity).
-    return OmegaModelConfig(
-        patch_size=16,
-        embed_dim=128,
-        patch_embed=DinoV3Config(depth=2, num_heads=2, ffn_ratio=4.0, n_storage_tokens=4),
-        aggregator=OmegaAggregatorConfig(
-            depth=5,
-            num_heads=2,
-            num_register_tokens=4,
-            register_attention_block_indices=(2,),
-            cached_layer_indices=(0, 2, 4),
-        ),
-        camera_head=OmegaCameraHeadConfig(trunk_depth=2, num_heads=4, ffn_ratio=2.0),
-        dense_head=OmegaDenseHeadConfig(
-            features=32, out_channels=(32, 64, 128, 128), intermediate_layer_idx=(0, 2, 4, 4)
-        ),
-    )
+    small = _omega_small()
+    return small.model_copy(update={
+        "aggregator": small.aggregator.model_copy(update={
+            "depth": 5, "register_attention_block_indices": (2,), "cached_layer_indices": (0, 2, 4)}),
+        "dense_head": small.dense_head.model_copy(update={"intermediate_layer_idx": (0, 2, 4, 4)}),
+    })
 
 
 def _omega_base() -> OmegaModelConfig:
