@@ -27,11 +27,12 @@ def saw_scene(depth: np.ndarray, far: float) -> np.ndarray:
     return depth < far * 0.999
 
 
-def mean_point_distance(depth: np.ndarray, K: np.ndarray, far: float) -> float:
-    """Mean Euclidean distance of the back-projected pixels to the camera centre (VGGT's scene scale)."""
+def mean_point_distance(depth: np.ndarray, K: np.ndarray, far: float, valid: np.ndarray | None = None) -> float:
+    """Mean Euclidean distance of the back-projected pixels to the camera centre (VGGT's scene scale): the pixels
+    that saw the scene, or those of ``valid`` when given."""
     h, w = depth.shape
     v, u = np.mgrid[0:h, 0:w]
-    valid = saw_scene(depth, far)
+    valid = saw_scene(depth, far) if valid is None else valid
     if not valid.any():
         return float("nan")
     x = (u[valid] - K[0, 2]) / K[0, 0]

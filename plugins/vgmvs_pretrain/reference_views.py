@@ -20,6 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from vgmvs_pretrain.datagen import mean_point_distance
 from vgmvs_pretrain.reference_data import reference_file
 
 NEAR_M = 0.06  # view i of a view pair is within this of the shard's reference camera
@@ -43,14 +44,6 @@ def scene_points(depth: np.ndarray, K: np.ndarray, usable: np.ndarray, n: int, r
     pick = rng.choice(len(v), size=n, replace=len(v) < n)
     z = depth[v[pick], u[pick]].astype(np.float64)
     return np.stack([(u[pick] - K[0, 2]) / K[0, 0] * z, (v[pick] - K[1, 2]) / K[1, 1] * z, z], axis=1)
-
-
-def mean_distance(depth: np.ndarray, K: np.ndarray, usable: np.ndarray) -> float:
-    """Mean distance of the usable pixels' points to the camera centre (the scene scale at the model input)."""
-    v, u = np.nonzero(usable)
-    z = depth[v, u].astype(np.float64)
-    x, y = (u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1]
-    return float(np.mean(z * np.sqrt(x * x + y * y + 1.0)))
 
 
 class ReferenceShard:
@@ -101,7 +94,7 @@ class ReferenceShard:
         usable = ~self.tool & (self.depths[i] > 0)
         if usable.sum() < 64:  # a view that sees (almost) only sky or tool makes no reference
             return None
-        scale = mean_distance(self.depths[i], self.K, usable)
+        scale = mean_point_distance(self.depths[i].astype(np.float64), self.K, 0.0, valid=usable)
         points = scene_points(self.depths[i], self.K, usable, n_points, rng)
         T_cj_ci = np.linalg.inv(self.T_o_c[j]) @ self.T_o_c[i]
         return Pair(self.images[i], self.images[j], T_cj_ci[:3, :3].astype(np.float32),
