@@ -124,7 +124,8 @@ def run_trial(cfg: RunConfig, parts: Components, observers: list[RunObserver] | 
         success = None  # a dry run never moves, so no task motion either
     elif reason == "converged":
         outcome: list[bool | None] = []
-        _guarded(robot, lambda: outcome.append(parts.scene.run_task(robot, T_w_e_final)))
+        # a stop in the task motion (a safety violation, Ctrl-C) is the trial's reason, as in the settling
+        reason = _guarded(robot, lambda: outcome.append(parts.scene.run_task(robot, T_w_e_final))) or reason
         success = outcome[0] if outcome else False
         if robot.violation is not None:  # the task motion broke a limit (a task may catch the RobotError itself)
             reason, success = robot.violation, False
