@@ -58,6 +58,11 @@ class TrainConfig(_Strict):
     # or a file written by `vgmvs calibrate hand-eye` (its T_e_c)
     T_e_c_init: Literal["identity", "nominal"] | str | list[list[float]] = "identity"
     learn_hand_eye: bool = True  # False: keep T_e_c at its initial value
+    # beyond the paper (which trains the camera head alone): "model" trains the aggregator too, so the robot's
+    # own recording at a new target adapts what the head reads (a head on frozen tokens cannot learn what the
+    # aggregator does not carry, docs/adaptation.md). No token cache then; the artifact holds the aggregator too.
+    trainable: Literal["head", "model"] = "head"
+    lr_model: float = Field(1e-5, gt=0)  # aggregator learning rate (trainable: model)
     # beyond the paper: "fit" puts a learned scalar on the head's translation, started at the scale-only fit of
     # the initial head's training predictions (the Sim(3) adapter's s), so training refines a metric model
     # instead of first rescaling a scale-normalised head ("none": the paper, the head alone learns the scale)

@@ -1,6 +1,7 @@
 """Camera-head + hand–eye fine-tuning (paper Sec. III-D), single process or DDP under torchrun.
 
-The aggregator is frozen (eval mode, no gradients); the camera head and a learned ``T_e_c`` (``HandEye``) are
+The aggregator is frozen (eval mode, no gradients) unless ``train.trainable`` is ``model`` (beyond the paper:
+then it is trained too, at ``train.lr_model``); the camera head and a learned ``T_e_c`` (``HandEye``) are
 trained so that ``T_e_c T_c_c0 T_e_c^-1`` (eq:cam_to_ee) matches the label ``T_ei_e0`` (eq:gt_delta) under
 ``L = lambda_t L_t + lambda_R L_R``.
 
@@ -14,7 +15,8 @@ What is cached (``train.cache_tokens``): the frozen aggregator's output (camera+
 layer, all the camera head reads) depends jointly on both images of a pair (inter-frame attention) and on the
 pixels. Held-out pairs are fixed and never augmented, so their tokens are computed once and each validation is
 head-only. Training pairs are cached only when augmentation is off (then a pair's tokens never change); with
-augmentation on, every step must run the aggregator on freshly augmented images.
+augmentation on, every step must run the aggregator on freshly augmented images. A trained aggregator
+(``trainable: model``) caches nothing: its tokens change with every step.
 """
 
 from __future__ import annotations
@@ -139,16 +141,20 @@ class ImageStore:
 
 # ----------------------------------------------------------------------------------------------- model parts
 class Trainable(nn.Module):
-    """What is optimised: the camera head and the hand–eye. DDP wraps this module only."""
+    """What is optimised: the camera head and the hand–eye, and the aggregator when one is given
+    (``trainable: model``; ``forward`` then takes image pairs instead of tokens). DDP wraps this module only."""
 
-    def __init__(self, camera_head: nn.Module, hand_eye: HandEye) -> None:
+    def __init__(self, camera_head: nn.Module, hand_eye: HandEye, aggregator: nn.Module | None = None) -> None:
         super().__init__()
         self.head = camera_head
         self.hand_eye = hand_eye
+        self.aggregator = aggregator
         # the head's translation times exp(log_scale) (train.translation_scale: fit); stays 0 otherwise
         self.log_scale = nn.Parameter(torch.zeros((), dtype=torch.float32), requires_grad=False)
 
-    def forward(self, tokens: list[Tensor | None]) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    def forward(self, tokens: list[Tensor | None] | Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        if isinstance(tokens, Tensor):  # image pairs [B, 2, 3, h, w]: the trained aggregator's pose-only pass
+            tokens = self.aggregator(tokens, pose_only=True)
         enc = self.head(tokens)
         q_ec, t_ec = self.hand_eye()
         return enc, q_ec, t_ec, self.log_scale.exp()
@@ -220,18 +226,23 @@ class Trainer:
             raise ValueError(f"train.batch_size {self.tc.batch_size} is not divisible by the {dist.world} processes")
         self.b_local = self.tc.batch_size // dist.world
 
-        # frozen aggregator, trainable head (float32) + hand–eye
+        # trainable head (float32) + hand–eye; the aggregator frozen unless trainable: model
+        self.train_aggregator = self.tc.trainable == "model"
         model.eval()
         for p in model.parameters():
             p.requires_grad_(False)
         model.camera_head.float()
         for p in model.camera_head.parameters():
             p.requires_grad_(True)
+        if self.train_aggregator:
+            model.aggregator.float()
+            for p in model.aggregator.parameters():
+                p.requires_grad_(True)
         self.T_e_c_init = _initial_T_e_c(cfg, self.T_e_c_calibrated)
         hand_eye = HandEye(torch.as_tensor(self.T_e_c_init)).to(self.device)
         hand_eye.rotvec.requires_grad_(self.tc.learn_hand_eye)
         hand_eye.dt.requires_grad_(self.tc.learn_hand_eye)
-        self.trainable = Trainable(model.camera_head, hand_eye)
+        self.trainable = Trainable(model.camera_head, hand_eye, model.aggregator if self.train_aggregator else None)
         self.ddp = self.trainable
         if dist.enabled:
             from torch.nn.parallel import DistributedDataParallel
@@ -240,6 +251,9 @@ class Trainer:
                                                if self.device.type == "cuda" else None)
         groups = [{"params": list(model.camera_head.parameters()), "lr": self.tc.lr,
                    "weight_decay": self.tc.weight_decay}]
+        if self.train_aggregator:
+            groups.append({"params": list(model.aggregator.parameters()), "lr": self.tc.lr_model,
+                           "weight_decay": self.tc.weight_decay})
         if self.tc.learn_hand_eye:
             groups.append({"params": [hand_eye.rotvec, hand_eye.dt], "lr": self.tc.lr_hand_eye, "weight_decay": 0.0})
         if self.tc.translation_scale == "fit":
@@ -255,7 +269,7 @@ class Trainer:
         floor = self.tc.lr_min / self.tc.lr
         self.sched = torch.optim.lr_scheduler.LambdaLR(self.opt, lambda s: lr_factor(s, warm, total, floor))
         self.store = ImageStore(dataset, estimator, self.device, progress=self.tc.progress and dist.main)
-        self.cache_train = self.tc.cache_tokens and not cfg.augment.enabled
+        self.cache_train = self.tc.cache_tokens and not cfg.augment.enabled and not self.train_aggregator
         self._train_cache: dict[tuple[int, int], Tensor] = {}
         self.estimator_info = self.provenance.get("estimator", {"class": type(estimator).__name__})
         self.fingerprint = _fingerprint(cfg, dataset, self.estimator_info)
@@ -295,17 +309,31 @@ class Trainer:
                 fresh = {}
             last = torch.stack([self._train_cache[k] if k in self._train_cache else fresh[k] for k in keys])
             return [None] * (self.model.aggregator.depth - 1) + [last], t_data
-        imgs = self.store.pairs(ref, cur)
-        if aug_params is not None:
-            b = imgs.shape[0]
-            flat = imgs.reshape(b * 2, *imgs.shape[2:])
-            params = aug_params.reshape(b * 2, -1).copy()
-            if not self.cfg.augment.reference:
-                params[0::2] = [1.0, 1.0, 1.0, 1.0, 0.0]  # identity parameters for the reference
-            imgs = aug.apply(flat, params).reshape(imgs.shape)
+        imgs = self._images(ref, cur, aug_params)
         self._sync()
         t_data = time.perf_counter() - t0
         return self._aggregate(imgs), t_data
+
+    def _images(self, ref: np.ndarray, cur: np.ndarray, aug_params: np.ndarray | None) -> Tensor:
+        """The pairs' images [b, 2, 3, h, w], augmented when ``aug_params`` is given."""
+        imgs = self.store.pairs(ref, cur)
+        if aug_params is None:
+            return imgs
+        b = imgs.shape[0]
+        flat = imgs.reshape(b * 2, *imgs.shape[2:])
+        params = aug_params.reshape(b * 2, -1).copy()
+        if not self.cfg.augment.reference:
+            params[0::2] = [1.0, 1.0, 1.0, 1.0, 0.0]  # identity parameters for the reference
+        return aug.apply(flat, params).reshape(imgs.shape)
+
+    def _step_inputs(self, ref: np.ndarray, cur: np.ndarray, aug_params: np.ndarray | None) -> tuple[Any, float]:
+        """What ``Trainable`` reads in a training step: images when it trains the aggregator, else tokens."""
+        if not self.train_aggregator:
+            return self._tokens_for(ref, cur, aug_params)
+        t0 = time.perf_counter()
+        imgs = self._images(ref, cur, aug_params)
+        self._sync()
+        return imgs, time.perf_counter() - t0
 
     def _predict(self, module: nn.Module, tokens: list) -> tuple[Tensor, Tensor]:
         enc, q_ec, t_ec, scale = module(tokens)
@@ -335,18 +363,22 @@ class Trainer:
         mine = self.split.val[self.dist.rank :: self.dist.world]
         self.val_pairs = true_reference_pairs(self.dataset, mine)
         self.val_q, self.val_t = _labels(self.val_pairs, self.device)
+        self.val_batches = [slice(k, k + max(1, self.b_local)) for k in range(0, len(mine), max(1, self.b_local))]
         self.val_tokens: list[Tensor] = []
-        for k in range(0, len(mine), max(1, self.b_local)):
-            sel = slice(k, k + max(1, self.b_local))
-            imgs = self.store.pairs(self.val_pairs.ref[sel], self.val_pairs.cur[sel])
-            self.val_tokens.append(self._aggregate(imgs)[-1])
+        if not self.train_aggregator:  # a frozen aggregator: the held-out tokens once
+            self.val_tokens = [self._val_tokens(sel) for sel in self.val_batches]
+
+    def _val_tokens(self, sel: slice) -> Tensor:
+        imgs = self.store.pairs(self.val_pairs.ref[sel], self.val_pairs.cur[sel])
+        return self._aggregate(imgs)[-1]
 
     def validate(self) -> dict[str, float | None]:
         e_t_all, e_R_all = [], []
         self.trainable.eval()
         with torch.no_grad():
             k = 0
-            for last in self.val_tokens:
+            batches = self.val_tokens or (self._val_tokens(sel) for sel in self.val_batches)
+            for last in batches:
                 n = last.shape[0]
                 q, t = self._predict(self.trainable, [None] * (self.model.aggregator.depth - 1) + [last])
                 e_t, e_R = pose_errors(q, t, self.val_q[k : k + n], self.val_t[k : k + n])
@@ -490,7 +522,7 @@ class Trainer:
                 sel = slice(lo, lo + self.b_local)
                 p = pairs.take(sel)
                 t0 = time.perf_counter()
-                tokens, t_data = self._tokens_for(p.ref, p.cur, None if params is None else params[sel])
+                tokens, t_data = self._step_inputs(p.ref, p.cur, None if params is None else params[sel])
                 self._sync()
                 t1 = time.perf_counter()
                 q_e, t_e = self._predict(self.ddp, tokens)
@@ -588,7 +620,7 @@ class Trainer:
             if finished:
                 from vgmvs_vggt.checkpoint import save_camera_head
 
-                save_camera_head(self.model, self.out, extra=summary)
+                save_camera_head(self.model, self.out, extra=summary, with_aggregator=self.train_aggregator)
             (self.work / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         self.dist.barrier()
         return summary

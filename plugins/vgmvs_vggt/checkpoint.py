@@ -209,15 +209,18 @@ def load_checkpoint(
 # ------------------------------------------------------------------------------- camera-head checkpoints
 
 
-def save_camera_head(model: nn.Module, path: str | Path, extra: dict[str, Any] | None = None) -> Path:
-    """Write ``model.camera_head`` (float32) and ``extra`` (JSON-serialisable) to a ``.safetensors`` file."""
+def save_camera_head(model: nn.Module, path: str | Path, extra: dict[str, Any] | None = None, *,
+                     with_aggregator: bool = False) -> Path:
+    """Write ``model.camera_head`` (float32) and ``extra`` (JSON-serialisable) to a ``.safetensors`` file; with
+    ``with_aggregator`` the ``aggregator.*`` tensors too (a fine-tune that trained them, ``load_aggregator``)."""
     from safetensors.torch import save_file
 
     p = Path(path)
     if p.suffix != ".safetensors":
         raise ValueError(f"{p}: camera-head checkpoints are .safetensors files")
-    head_sd = model.camera_head.state_dict()
-    tensors = {f"camera_head.{k}": v.detach().float().cpu().contiguous() for k, v in head_sd.items()}
+    parts = ("camera_head", "aggregator") if with_aggregator else ("camera_head",)
+    tensors = {f"{part}.{k}": v.detach().float().cpu().contiguous()
+               for part in parts for k, v in getattr(model, part).state_dict().items()}
     meta = {
         "vgmvs_format": CAMERA_HEAD_FORMAT,
         "variant": model.config.variant,
@@ -255,3 +258,27 @@ def load_camera_head(model: nn.Module, path: str | Path) -> dict[str, Any]:
         raise CheckpointError(format_mismatch(f"the camera head ({p})", missing, unexpected, shape))
     model.camera_head.load_state_dict(sd, strict=True)
     return json.loads(meta.get("extra", "{}"))
+
+
+def has_aggregator(path: str | Path) -> bool:
+    """Whether a ``save_camera_head`` file carries ``aggregator.*`` tensors (written ``with_aggregator``)."""
+    from safetensors import safe_open
+
+    with safe_open(str(path), framework="pt") as f:
+        return any(k.startswith("aggregator.") for k in f.keys())
+
+
+def load_aggregator(model: nn.Module, path: str | Path) -> None:
+    """Load the ``aggregator.*`` tensors of a ``save_camera_head(..., with_aggregator=True)`` file into
+    ``model.aggregator`` (strict: every key and shape must match the model's)."""
+    from safetensors import safe_open
+
+    with safe_open(str(path), framework="pt") as f:
+        sd = {k[len("aggregator."):]: f.get_tensor(k) for k in f.keys() if k.startswith("aggregator.")}
+    if not sd:
+        raise CheckpointError(f"{path}: holds no aggregator tensors (a head-only fine-tune)")
+    expected = {k: tuple(v.shape) for k, v in model.aggregator.state_dict().items()}
+    missing, unexpected, shape = diff_state_dict(expected, sd)
+    if missing or unexpected or shape:
+        raise CheckpointError(format_mismatch(f"the aggregator ({path})", missing, unexpected, shape))
+    model.aggregator.load_state_dict(sd, strict=True)

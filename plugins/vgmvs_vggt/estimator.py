@@ -203,14 +203,18 @@ class VggtOmegaEstimator(Estimator):
 
     # ------------------------------------------------------------------ adaptation
     def load_camera_head(self, path) -> dict[str, Any]:
-        """Load a fine-tuned camera head (``save_camera_head`` format); returns its ``extra`` dict."""
+        """Load a fine-tuned camera head (``save_camera_head`` format), and its aggregator when the fine-tune
+        trained that too (``train.trainable: model``); returns its ``extra`` dict."""
         import torch
 
-        from .checkpoint import load_camera_head
+        from .checkpoint import has_aggregator, load_aggregator, load_camera_head
 
         extra = load_camera_head(self.model, path)
         self.model.camera_head.to(device=self.device, dtype=torch.float32)
         self.camera_head_extra = extra
+        if has_aggregator(path):
+            load_aggregator(self.model, path)
+            self._ref = self._fused = None  # the reference's cached tokens came from the old aggregator
         self._refresh_fused_step()
         return extra
 

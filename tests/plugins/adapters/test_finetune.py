@@ -224,3 +224,33 @@ def test_resume_refuses_a_checkpoint_overwritten_in_place(tmp_path, data):
     write_trunk(1)
     with pytest.raises(ValueError, match="estimator checkpoint"):
         adapt_cli(args)
+
+
+def test_trained_aggregator_ships_in_the_artifact_and_serves(tmp_path, data):
+    """trainable: model trains the aggregator too; the artifact carries it, attach() loads it, and the estimator
+    then reproduces the trainer's held-out error (it would not with the estimator's own aggregator)."""
+    from vgmvs_vggt.checkpoint import has_aggregator
+    from vgmvs_vggt.estimator import VggtOmegaEstimator
+    from vgmvs_vggt.estimator_config import VggtOmegaConfig
+
+    head_only = _train(tmp_path, data, name="head_only", epochs=2)
+    out = _train(tmp_path, data, name="deep", epochs=2, trainable="model", lr_model=1e-3)
+    assert not has_aggregator(head_only) and has_aggregator(out)
+    meta = read_artifact_meta(out)
+    assert meta["train"]["trainable"] == "model"
+
+    est = VggtOmegaEstimator(VggtOmegaConfig(preset="vggt_omega_tiny", allow_random_weights=True, device="cpu"))
+    before = {k: v.clone() for k, v in est.model.aggregator.state_dict().items()}
+    ad = FinetuneAdapter(FinetuneConfig(path=str(out)))
+    ad.attach(est)
+    changed = [k for k, v in est.model.aggregator.state_dict().items() if not torch.equal(before[k], v)]
+    assert changed, "the aggregator was not replaced"
+
+    ds = SceneDataset(data)
+    split = split_indices(len(ds), ds.reference_index, 0.25, 3, 0)
+    est.set_reference(dataset_frame(ds, ds.reference_index))
+    errs = []
+    for i in split.val:
+        T = ad.T_e_c @ ad.apply(est.estimate(dataset_frame(ds, int(i)))).T_c_c0 @ se3.inv(ad.T_e_c)
+        errs.append(np.linalg.norm(T[:3, 3] - ds.label_T_ei_e0(int(i))[:3, 3]) * 1000)
+    assert np.mean(errs) == pytest.approx(meta["val"]["val_t_mm_mean"], abs=1e-3)
