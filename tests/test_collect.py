@@ -109,6 +109,26 @@ def test_spiral_apex_radius_length_turns():
     np.testing.assert_allclose(sp.T_w_e(37.0) @ sp.T_e_c, sp.T_w_c(37.0), atol=1e-12)
 
 
+def test_geometric_pace_gives_each_decade_of_distance_alike_frames():
+    """pace: geometric starts at the apex and ends at the far end like the linear pace, on the same path, but
+    the frames taken at a uniform rate fall evenly over log-distance beyond near_mm (linear: 1 % of them
+    within 3 mm of the target; geometric: about a third)."""
+    lin, geo = _spiral(), _spiral(pace="geometric", near_mm=0.5)
+    np.testing.assert_allclose(geo.T_w_e(0.0), geo.T_w_e0, atol=1e-12)
+    np.testing.assert_allclose(geo.T_w_c(geo.duration), lin.T_w_c(lin.duration), atol=1e-12)
+    ts = np.linspace(0.0, geo.duration, 2001)[1:]
+    s_geo = np.array([geo.progress(t) for t in ts])
+    assert np.all(np.diff(s_geo) > 0)
+    # the same path: geometric pose at time t = linear pose at the time linear reaches the same s
+    np.testing.assert_allclose(geo.T_w_c(ts[500]), lin.T_w_c(s_geo[500] * lin.duration), atol=1e-12)
+    dist = {name: np.array([np.linalg.norm(sp.T_w_c(t)[:3, 3] - sp.apex) * 1000 for t in ts])
+            for name, sp in (("lin", lin), ("geo", geo))}
+    assert np.mean(dist["lin"] < 3.0) < 0.02
+    assert 0.25 < np.mean(dist["geo"] < 3.0) < 0.45
+    decades = [np.mean((dist["geo"] >= lo) & (dist["geo"] < 10 * lo)) for lo in (1.0, 10.0)]
+    assert decades[0] == pytest.approx(decades[1], rel=0.25)
+
+
 def test_spiral_keeps_looking_at_the_target():
     """Without jitter the look-at point stays on the reference's sight line (same angle to the optical axis)."""
     sp = _spiral()

@@ -32,7 +32,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -60,6 +60,11 @@ class SpiralConfig(_Strict):
     rotation_jitter_deg: float = Field(1.0, ge=0)  # max random rotation added to the look-at orientation (deg)
     waypoints_per_turn: int = Field(16, ge=1)  # jitter is drawn at these waypoints and blended linearly between
     duration_s: float = Field(120.0, gt=0)  # robot time from the apex to the far end (s)
+    # How s runs in time. "linear" (the paper): s = t / duration_s. "geometric" (beyond the paper): the sweep
+    # leaves the apex slowly and speeds up, so every decade of distance from the target gets about as many
+    # frames, from near_mm on (what a loss relative to the motion, and a loop's last millimetre, need)
+    pace: Literal["linear", "geometric"] = "linear"
+    near_mm: float = Field(0.5, gt=0)  # geometric pace: the distance scale below which the sweep is ~linear
     camera_fps: float = Field(90.0, gt=0)  # camera frame rate during the sweep (Hz)
     seed: int = 0  # seeds the jitter: the same seed gives the same trajectory
     # Unit approach direction in the world frame, pointing away from the target; None: opposite to the
@@ -228,8 +233,14 @@ class ConicalSpiral:
         return self.config.duration_s
 
     def progress(self, t: float) -> float:
-        """s in [0, 1] at time t (uniform in time: slow near the apex, so samples concentrate there)."""
-        return min(1.0, max(0.0, float(t) / self.config.duration_s))
+        """s in [0, 1] at time t. Linear pace: uniform in time. Geometric pace: s = (e^(k tau) - 1) / (e^k - 1)
+        with tau = t / duration_s and k = ln(length / near_mm), so s grows by a constant factor per unit of
+        time once past near_mm / length (equal frames per decade of distance)."""
+        tau = min(1.0, max(0.0, float(t) / self.config.duration_s))
+        if self.config.pace == "linear":
+            return tau
+        k = math.log(max(self.config.length_mm / self.config.near_mm, 1.0 + 1e-9))
+        return math.expm1(k * tau) / math.expm1(k)
 
     def camera_position(self, s: float) -> np.ndarray:
         c = self.config
