@@ -121,6 +121,41 @@ def test_chain_jumps_early_to_the_furthest_covisible_reference_and_not_past_the_
     assert chain.active == 0 and chain.switches == []
 
 
+class ConfidentTruth(TruthEstimator):
+    """The truth, with a confidence that depends on the reference (by its camera height)."""
+
+    def __init__(self, confidence_at: dict[float, float]) -> None:
+        self.confidence_at = confidence_at
+
+    def estimate(self, frame: Frame) -> RelativePose:
+        est = super().estimate(frame)
+        est.info = {"confidence": self.confidence_at[round(float(self.T_w_c0[2, 3]), 3)]}
+        return est
+
+
+def test_early_switch_waits_for_the_new_references_confidence_when_asked():
+    frames = [plane_frame(camera_above(h)) for h in (0.9, 0.6, 0.3)]
+
+    def chain(confidence_at, min_confidence):
+        return ChainEstimator(ConfidentTruth(confidence_at), frames, [f.T_w_c for f in frames],
+                              Switching(level=0.5, early=True, grid_px=2, min_confidence=min_confidence))
+
+    near_last = plane_frame(camera_above(0.35))
+    doubtful = {0.9: 0.9, 0.6: 0.9, 0.3: 0.2}
+    stays = chain(doubtful, 0.5)
+    est = stays.estimate(near_last)
+    assert est.info["reference_index"] == 0 and est.info["reference_switch"] == "unconfirmed"
+    assert stays.switches == [] and est.info["confidence"] == 0.9  # the estimate against reference 0, kept
+    assert np.allclose(est.T_c_c0[:3, 3], [0.0, 0.0, 0.35 - 0.9], atol=1e-9)
+    assert chain(doubtful, None).estimate(near_last).info["reference_index"] == 2  # covisibility alone
+    sure = chain({0.9: 0.9, 0.6: 0.9, 0.3: 0.8}, 0.5)
+    assert sure.estimate(near_last).info["reference_switch"] == "covisible" and sure.switches == [(0, 2, "covisible")]
+    blind = ChainEstimator(TruthEstimator(), frames, [f.T_w_c for f in frames],
+                           Switching(level=0.5, early=True, grid_px=2, min_confidence=0.5))
+    with pytest.raises(ValueError, match="needs an estimator that reports a confidence"):
+        blind.estimate(near_last)
+
+
 def test_entry_best_starts_at_the_reference_the_start_view_shares_most_with():
     """No reference reaches the (high) level from the start: entry "best" takes the closest view, "first" stays."""
     start = plane_frame(camera_above(0.62))

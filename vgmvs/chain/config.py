@@ -59,6 +59,9 @@ class SwitchingSpec(_Strict):
     converged_R_deg: float = Field(2.0, gt=0)
     early: bool = True
     entry: Literal["first", "best"] = "first"  # where a start that sees no reference well enough enters the chain
+    # keep an early switch only when the estimate against the new reference has this confidence or more
+    # (info["confidence"]: vggt_omega with symmetric: true); None: covisibility alone decides
+    min_confidence: float | None = Field(None, ge=0, le=1)
 
 
 class LongHorizon(_Strict):

@@ -12,6 +12,12 @@ tick it estimates the current view against the active reference k, then switches
 * **on convergence**, to k + 1 when the estimate to an intermediate reference is within ``converged_t_mm`` and
   ``converged_R_deg`` (looser than the loop's own thresholds, so the loop never stops at an intermediate one).
 
+With ``min_confidence`` an early switch must also be confirmed by the estimator: the estimate against the new
+reference must carry ``info["confidence"]`` (``vggt_omega`` with ``symmetric: true``) at or above it, else the
+chain stays where it was for this tick (``info["reference_switch"]`` is then ``"unconfirmed"``). A wrong estimate
+against a far reference predicts a wrong pose, and so a wrong covisibility; the confidence is the network's own
+check of that estimate.
+
 After a switch the tick's estimate is made against the new reference, so the loop's own stopping rule only
 ever sees the last reference converge. ``info["reference_index"]`` carries the active reference of each estimate,
 ``info["reference_switch"]`` why it changed on that tick. ``tool_mask`` leaves the tool's pixels out, as the
@@ -41,6 +47,9 @@ class Switching:
     # where a trial enters the chain when no later reference reaches the level at its first estimate: "first"
     # (the chain's first reference) or "best" (the reference the start view shares most with)
     entry: str = "first"
+    # an early switch is kept only when the estimate against the new reference has info["confidence"] >= this
+    # (None: no confirmation; estimators without a confidence are refused then)
+    min_confidence: float | None = None
 
 
 class ChainEstimator(Estimator):
@@ -104,11 +113,28 @@ class ChainEstimator(Estimator):
             if why is None and self._reached(est):
                 target, why = self.active + 1, "converged"
             if why is not None:
-                self.switches.append((self.active, target, why))
+                previous, kept = self.active, est
                 self._activate(target)
                 est = self._estimate_active(frame)
+                if why == "covisible" and not self._confirmed(est):
+                    self._activate(previous)
+                    est, why = kept, "unconfirmed"
+                else:
+                    self.switches.append((previous, target, why))
         est.info = {**(est.info or {}), "reference_index": self.active, "reference_switch": why}
         return est
+
+    def _confirmed(self, est: RelativePose) -> bool:
+        """Whether an early switch's estimate against the new reference clears ``min_confidence``."""
+        level = self.switching.min_confidence
+        if level is None:
+            return True
+        confidence = (est.info or {}).get("confidence")
+        if confidence is None:
+            raise ValueError(f"switching.min_confidence {level} needs an estimator that reports a confidence "
+                             f"(info['confidence']; vggt_omega with symmetric: true); {type(self.inner).__name__} "
+                             "gives none")
+        return float(confidence) >= level
 
     def _reached(self, est: RelativePose) -> bool:
         s = self.switching

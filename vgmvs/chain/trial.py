@@ -135,7 +135,7 @@ def run_chain_trial(lh: LongHorizon, cfg: RunConfig, parts: Components, plans: l
     parts.scene.apply_disturbance("none", rng)
     switching = Switching(level=lh.switching.level or lh.level, converged_t_mm=lh.switching.converged_t_mm,
                           converged_R_deg=lh.switching.converged_R_deg, early=lh.switching.early, grid_px=lh.grid_px,
-                          entry=lh.switching.entry)
+                          entry=lh.switching.entry, min_confidence=lh.switching.min_confidence)
     learned = parts.adapter.T_e_c if parts.adapter is not None else None
     T_e_c = learned if learned is not None else parts.robot.T_e_c
     stages: list[StageResult] = []
