@@ -60,14 +60,17 @@ def make_observers(cfg: RunConfig, run_name: str = "vgmvs run", *,
     return [RerunRecorder.from_config(cfg.record, run_name=run_name, T_e_c=T_e_c, dt=1.0 / cfg.loop.rate_hz)]
 
 
-def capture_reference(parts: Components) -> tuple[Frame, np.ndarray]:
+def capture_reference(parts: Components, known: Frame | None = None) -> tuple[Frame, np.ndarray]:
     """Put the robot at the scene's target, capture the reference image, hand it to the estimator. A scene with a
-    stored reference (a taught target) hands over that one instead, and the robot does not move."""
+    stored reference (a taught target) hands over that one instead, and the robot does not move.
+
+    ``known``: the frame this capture is known to give (a world built afresh from the same config, whose robot
+    captures deterministically); the robot still goes to the target, but nothing is rendered."""
     T_w_e0 = parts.scene.target_ee_pose()
     reference = parts.scene.reference_frame()
     if reference is None:
         parts.robot.reset(T_w_e0)
-        reference = parts.robot.capture()
+        reference = parts.robot.capture() if known is None else known
     parts.estimator.set_reference(reference)
     return reference, T_w_e0
 
@@ -113,8 +116,15 @@ def run_trial(cfg: RunConfig, parts: Components, observers: list[RunObserver] | 
 
     t0 = robot.time()
     if reason is None:
-        reason, records = servo(robot, parts.estimator, controller, cfg.loop, adapter=parts.adapter,
-                                T_w_e0_true=truth, observers=observers, info=loop_info)
+        blank = _skips_images(parts, observers)
+        if blank:
+            parts.robot.render_images = False
+        try:
+            reason, records = servo(robot, parts.estimator, controller, cfg.loop, adapter=parts.adapter,
+                                    T_w_e0_true=truth, observers=observers, info=loop_info)
+        finally:
+            if blank:
+                parts.robot.render_images = True
     if cfg.loop.settle_s > 0 and reason == "converged":
         reason = _guarded(robot, lambda: robot.advance(cfg.loop.settle_s)) or reason
     T_w_e_final = robot.ee_pose()
@@ -140,6 +150,14 @@ def run_trial(cfg: RunConfig, parts: Components, observers: list[RunObserver] | 
     for obs in observers:
         obs.on_end(result)
     return result
+
+
+def _skips_images(parts: Components, observers: list[RunObserver]) -> bool:
+    """Whether the loop may capture frames without pixels: the estimator reads only the frames' poses (its class
+    says ``reads_images = False``, as the oracle does), nothing records them, and the robot can leave the render
+    out (a simulated arm's ``render_images``). Its estimates, and so the trial, are the same either way."""
+    return (not observers and not getattr(parts.estimator, "reads_images", True)
+            and hasattr(parts.robot, "render_images"))
 
 
 def _guarded(robot: Robot, motion: Callable[[], Any]) -> str | None:

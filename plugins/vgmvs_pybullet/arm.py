@@ -1,7 +1,8 @@
 """A PyBullet arm with a wrist camera and a Cartesian motion controller (the base of Panda and Thor).
 
 * One physics client per robot (``p.DIRECT``) holds the world the scene builds into (``robot.client``); a
-  second, private client holds a copy of the arm for inverse kinematics, so IK never disturbs the physics.
+  second client holds a copy of the arm for inverse kinematics, so IK never disturbs the physics (arms of one
+  model share that copy within a process: ``_ik_copy``).
 * ``command(T_w_e)`` checks the goal (workspace box, IK reachability and joint limits) and returns at once.
 * ``advance(dt)`` steps physics at ``physics_hz``. Each step a Cartesian reference moves toward the latest
   goal along the SE(3) geodesic under speed and acceleration limits; damped-least-squares IK (several
@@ -30,6 +31,9 @@ from vgmvs_pybullet.camera import Renderer, load_egl, project
 from vgmvs_pybullet.config import ArmConfig
 from vgmvs_pybullet.realism import Realism
 
+# IK copies shared by the arms of a process (PybulletArm._ik_copy): (class, model key, base) -> (client, body)
+_IK_COPIES: dict[tuple[str, str, bytes], tuple[int, int]] = {}
+
 
 class ArmModel:
     """What a concrete arm tells the base class: how to load it and which joints / links matter."""
@@ -55,7 +59,6 @@ class PybulletArm(Robot):
         self._p = p
         self.config = config
         self.client = p.connect(p.DIRECT)
-        self._ik_client = p.connect(p.DIRECT)
         # EGL draws only bodies created after it is loaded: load it before anything else
         egl = load_egl(self.client) if config.camera.renderer == "egl" else None
         p.setGravity(0.0, 0.0, -config.gravity, physicsClientId=self.client)
@@ -63,7 +66,7 @@ class PybulletArm(Robot):
         p.setTimeStep(self._dt_phys, physicsClientId=self.client)
         T_w_base = config.base.matrix()
         self.body = self._load(self.client, T_w_base)
-        self._ik_body = self._load(self._ik_client, T_w_base)
+        self._ik_client, self._ik_body = self._ik_copy(T_w_base)
         n_links = p.getNumJoints(self.body, physicsClientId=self.client)
         for a in range(-1, n_links):  # neighbours overlap at their joints by construction: no contacts there
             for b in range(a + 1, min(a + 3, n_links)):
@@ -116,6 +119,9 @@ class PybulletArm(Robot):
         # every reset (True); and the wrist force/torque reading it provides
         self.tool_followers: list[Callable[[np.ndarray, bool], None]] = []
         self.wrench_source: Callable[[], np.ndarray] | None = None
+        # False: capture() returns blank images with the true poses (no render); the runner sets it while an
+        # estimator that reads only poses (the oracle) servos and nothing records. The realism profile renders.
+        self.render_images = True
         self._history: deque[tuple[float, np.ndarray]] = deque(maxlen=int(2 * config.physics_hz) + 8)
         self._q_ref = self.home_q.copy()
         self._set_joints(self.home_q)
@@ -149,6 +155,27 @@ class PybulletArm(Robot):
     # ----- to implement -----
     def _load(self, client: int, T_w_base: np.ndarray) -> int:
         raise NotImplementedError
+
+    def _model_key(self) -> str | None:
+        """What ``_load`` loads, as a string (e.g. the URDF path): arms with the same key and base share one IK
+        copy per process (``_ik_copy``). None: this arm loads its own."""
+        return None
+
+    def _ik_copy(self, T_w_base: np.ndarray) -> tuple[int, int]:
+        """(client, body) of the arm copy IK runs on. Every IK and FK call sets the copy's arm joints before it
+        reads the copy, so nothing carries over from one user to the next and a shared copy gives the same
+        numbers as a private one; sharing saves a URDF load per arm built (a bench builds one per trial)."""
+        p = self._p
+        model = self._model_key()
+        key = None if model is None else (type(self).__name__, model, np.round(T_w_base, 12).tobytes())
+        shared = _IK_COPIES.get(key) if key is not None else None
+        if shared is not None and p.isConnected(shared[0]):
+            return shared
+        client = p.connect(p.DIRECT)
+        copy = (client, self._load(client, T_w_base))
+        if key is not None:
+            _IK_COPIES[key] = copy
+        return copy
 
     # ----- Robot interface -----
     @property
@@ -207,6 +234,13 @@ class PybulletArm(Robot):
             self._p.performCollisionDetection(physicsClientId=self.client)
             self._check_contacts()
 
+    @property
+    def deterministic_capture(self) -> bool:
+        """Whether capture() keeps no state: no realism profile (frame queue, noise) and no sensor noise, so the
+        same world at the same pose gives the same frame (the bench reuses the reference image)."""
+        c = self.config.camera
+        return self.realism is None and c.rgb_noise_std == 0 and c.depth_noise_mm == 0
+
     def capture(self) -> Frame:
         if self.realism is not None:
             return self.realism.capture(self)
@@ -219,14 +253,15 @@ class PybulletArm(Robot):
             poses = [self.pose_at(t) @ self.T_e_c_true for t in times]
         else:
             poses = [T_w_e_mid @ self.T_e_c_true]
-        rgb, depth = self.camera.render(poses)
+        rgb, depth = self.camera.render(poses) if self.render_images else self.camera.blank()
         T_w_o = self.target_pose_fn() if self.target_pose_fn is not None else None
         return Frame(rgb=rgb, K=self.camera.K.copy(), timestamp=t_mid, depth=depth,
                      T_w_c=T_w_e_mid @ self.T_e_c_true, T_w_e=T_w_e_mid, T_w_o=T_w_o)
 
     def close(self) -> None:
         p = self._p
-        for cid in (self.client, self._ik_client):
+        own = [self.client] + ([] if self._ik_client in {c for c, _ in _IK_COPIES.values()} else [self._ik_client])
+        for cid in own:  # a shared IK copy stays for the next arm
             try:
                 p.disconnect(physicsClientId=cid)
             except Exception:  # noqa: BLE001 - already disconnected

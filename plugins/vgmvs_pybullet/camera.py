@@ -126,8 +126,13 @@ class Renderer:
         """RGB (H, W, 3) uint8 and depth (H, W) float64 m; several poses are averaged (motion blur)."""
         c = self.config
         if not c.render:
-            return np.zeros((c.height, c.width, 3), np.uint8), (np.full((c.height, c.width), c.far) if c.depth
-                                                                 else None)
+            return self.blank()
+        k = c.supersample
+        if len(poses_w_c) == 1 and k == 1 and c.rgb_noise_std == 0:
+            # one render, kept as rendered: the general path below (float average, round, clip) would give the
+            # same bytes back, at ~3 ms a frame of 240 x 320
+            rgb, depth, _ = self.render_raw(poses_w_c[0])
+            return np.ascontiguousarray(rgb), self._sensed_depth(depth)
         acc = None
         depth = None
         for i, T in enumerate(poses_w_c):
@@ -136,17 +141,26 @@ class Renderer:
             if i == len(poses_w_c) // 2:
                 depth = d  # depth of the exposure midpoint (a depth sensor does not blur like RGB)
         rgb = acc / len(poses_w_c)
-        k = c.supersample
         rgb = _area_downsample(rgb, k)
         if c.rgb_noise_std > 0:
             rgb = rgb + self._rng.normal(0.0, c.rgb_noise_std, rgb.shape)
         rgb = np.clip(np.rint(rgb), 0, 255).astype(np.uint8)
+        return rgb, self._sensed_depth(depth)
+
+    def blank(self) -> tuple[np.ndarray, np.ndarray | None]:
+        """What a camera that does not render returns: black RGB and depth at the far plane (or None)."""
+        c = self.config
+        return np.zeros((c.height, c.width, 3), np.uint8), (np.full((c.height, c.width), c.far) if c.depth else None)
+
+    def _sensed_depth(self, depth: np.ndarray) -> np.ndarray | None:
+        """The rendered depth as the camera reports it: downsampled, with its noise (None: no depth asked)."""
+        c = self.config
         if not c.depth:
-            return rgb, None
-        depth = _area_downsample(depth.astype(np.float64), k)
+            return None
+        depth = _area_downsample(depth.astype(np.float64), c.supersample)
         if c.depth_noise_mm > 0:
             depth = depth + self._rng.normal(0.0, c.depth_noise_mm / 1000.0, depth.shape)
-        return rgb, depth
+        return depth
 
 
 def load_egl(client: int) -> bool:

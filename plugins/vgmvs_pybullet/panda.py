@@ -29,12 +29,20 @@ class PandaRobot(PybulletArm):
     def __init__(self, config: PandaConfig) -> None:
         super().__init__(config)
 
-    def _load(self, client: int, T_w_base: np.ndarray) -> int:
-        import pybullet as p
+    def _model_key(self) -> str:
+        return self._urdf_path()
+
+    @staticmethod
+    def _urdf_path() -> str:
         import pybullet_data
 
+        return f"{pybullet_data.getDataPath()}/franka_panda/panda.urdf"
+
+    def _load(self, client: int, T_w_base: np.ndarray) -> int:
+        import pybullet as p
+
         pos, quat = se3.to_pos_quat_xyzw(T_w_base)
-        path = f"{pybullet_data.getDataPath()}/franka_panda/panda.urdf"
+        path = self._urdf_path()
         flags = p.URDF_USE_SELF_COLLISION | p.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT
         flags |= p.URDF_ENABLE_CACHED_GRAPHICS_SHAPES
         return p.loadURDF(path, pos.tolist(), quat.tolist(), useFixedBase=True, flags=flags, physicsClientId=client)

@@ -29,6 +29,7 @@ class OracleEstimator(Estimator):
     """
 
     name = "oracle"
+    reads_images = False  # only the frames' poses: the runner may capture them without rendering (vgmvs/runner.py)
 
     def __init__(self, config: OracleConfig) -> None:
         self.config = config

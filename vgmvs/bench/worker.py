@@ -148,7 +148,10 @@ def _components(spec: TrialSpec, cfg: RunConfig, reuse: str) -> tuple[Components
             c.perception = perception
         if reuse == "perception":
             _build_world(cfg, c.parts, spec.id)
-            c.reference = capture_reference(c.parts)
+            # the same world built again captures the same reference image: keep it, unless the robot's
+            # capture has state (sensor noise draws, a frame queue) that the reference capture advances
+            known = c.reference[0] if getattr(c.parts.robot, "deterministic_capture", False) else None
+            c.reference = capture_reference(c.parts, known=known)
         return c.parts, c.reference
     close_cache()
     parts = build_components(cfg, source=spec.id)
