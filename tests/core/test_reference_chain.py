@@ -183,7 +183,7 @@ def test_bundled_configs_load_by_name_and_a_run_config_is_refused(tmp_path):
     from vgmvs.chain.config import load_long_horizon
 
     for name in ("long_horizon/cable_pick_insert_oracle", "long_horizon/cable_picking_far_oracle",
-                 "long_horizon/cable_insertion_far_oracle"):
+                 "long_horizon/cable_insertion_far_oracle", "long_horizon/ram_insertion_far_oracle"):
         cfg, _ = load_long_horizon(name)
         assert cfg.long_horizon.stages and cfg.run.estimator.type == "oracle"
     plain = tmp_path / "plain.yaml"
