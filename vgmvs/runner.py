@@ -60,17 +60,14 @@ def make_observers(cfg: RunConfig, run_name: str = "vgmvs run", *,
     return [RerunRecorder.from_config(cfg.record, run_name=run_name, T_e_c=T_e_c, dt=1.0 / cfg.loop.rate_hz)]
 
 
-def capture_reference(parts: Components, known: Frame | None = None) -> tuple[Frame, np.ndarray]:
+def capture_reference(parts: Components) -> tuple[Frame, np.ndarray]:
     """Put the robot at the scene's target, capture the reference image, hand it to the estimator. A scene with a
-    stored reference (a taught target) hands over that one instead, and the robot does not move.
-
-    ``known``: the frame this capture is known to give (a world built afresh from the same config, whose robot
-    captures deterministically); the robot still goes to the target, but nothing is rendered."""
+    stored reference (a taught target) hands over that one instead, and the robot does not move."""
     T_w_e0 = parts.scene.target_ee_pose()
     reference = parts.scene.reference_frame()
     if reference is None:
         parts.robot.reset(T_w_e0)
-        reference = parts.robot.capture() if known is None else known
+        reference = parts.robot.capture()
     parts.estimator.set_reference(reference)
     return reference, T_w_e0
 

@@ -234,13 +234,6 @@ class PybulletArm(Robot):
             self._p.performCollisionDetection(physicsClientId=self.client)
             self._check_contacts()
 
-    @property
-    def deterministic_capture(self) -> bool:
-        """Whether capture() keeps no state: no realism profile (frame queue, noise) and no sensor noise, so the
-        same world at the same pose gives the same frame (the bench reuses the reference image)."""
-        c = self.config.camera
-        return self.realism is None and c.rgb_noise_std == 0 and c.depth_noise_mm == 0
-
     def capture(self) -> Frame:
         if self.realism is not None:
             return self.realism.capture(self)

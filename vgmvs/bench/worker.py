@@ -148,10 +148,9 @@ def _components(spec: TrialSpec, cfg: RunConfig, reuse: str) -> tuple[Components
             c.perception = perception
         if reuse == "perception":
             _build_world(cfg, c.parts, spec.id)
-            # the same world built again captures the same reference image: keep it, unless the robot's
-            # capture has state (sensor noise draws, a frame queue) that the reference capture advances
-            known = c.reference[0] if getattr(c.parts.robot, "deterministic_capture", False) else None
-            c.reference = capture_reference(c.parts, known=known)
+            # rendered again, not reused: reusing the image here moved a guarded VGM-VS trial's end by 0.005 mm
+            # (issue 27 item 5; why is not known)
+            c.reference = capture_reference(c.parts)
         return c.parts, c.reference
     close_cache()
     parts = build_components(cfg, source=spec.id)

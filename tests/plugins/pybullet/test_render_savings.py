@@ -1,5 +1,5 @@
-"""The bench's savings keep every result: one plain render kept as rendered, a shared IK copy, no pixels for an
-estimator that reads only poses, and the reference image reused when the world is built again."""
+"""The bench's savings keep every result: one plain render kept as rendered, a shared IK copy, and no pixels for
+an estimator that reads only poses."""
 
 import numpy as np
 import pytest
@@ -12,7 +12,7 @@ from vgmvs_pybullet.camera import Renderer  # noqa: E402
 from vgmvs_pybullet.config import CameraConfig, PandaConfig  # noqa: E402
 from vgmvs_pybullet.panda import PandaRobot  # noqa: E402
 
-from vgmvs.bench import parse_bench_config, plan_trials, worker  # noqa: E402
+from vgmvs.bench import parse_bench_config, plan_trials  # noqa: E402
 from vgmvs.config import RunConfig  # noqa: E402
 from vgmvs.interfaces import RunObserver  # noqa: E402
 from vgmvs.plugins import default_registry  # noqa: E402
@@ -121,25 +121,3 @@ def test_the_oracle_servoes_on_frames_without_pixels_to_the_same_end(render_call
     np.testing.assert_allclose(blank.T_w_e_final, seen.T_w_e_final, rtol=0, atol=1e-9)
     assert blank.e_t_mm == pytest.approx(seen.e_t_mm, abs=1e-6)
 
-
-def test_a_rebuilt_world_reuses_its_reference_image(render_calls):
-    """The next trial of a (task, method) builds the world again but renders no reference: the image it keeps
-    is the one a render gives. A camera with sensor noise renders it again (its noise draws must advance)."""
-    import hashlib
-
-    def sha1(reference):
-        return hashlib.sha1(np.ascontiguousarray(reference[0].rgb).tobytes()).hexdigest()
-
-    for camera, renders in (({"height": 48, "width": 64}, 0), ({"height": 48, "width": 64, "rgb_noise_std": 2.0}, 1)):
-        first, second = _plan(camera)
-        try:
-            parts, kept = worker._components(first, RunConfig.model_validate(first.run), "perception")
-            rendered = sha1(kept)
-            robot = parts.robot
-            render_calls.clear()
-            parts, kept = worker._components(second, RunConfig.model_validate(second.run), "perception")
-            assert parts.robot is not robot and len(render_calls) == renders  # a new world
-            assert sha1(kept) == rendered
-            np.testing.assert_allclose(parts.robot.ee_pose(), parts.scene.target_ee_pose(), atol=1e-4)
-        finally:
-            worker.close_cache()
