@@ -61,6 +61,17 @@ def test_metrics_without_converged_trials_or_task_check():
     assert m["success_rate"] is None
 
 
+def test_safety_stops_count_by_the_limit_they_hit_not_by_their_value():
+    far = "safety: command is {:.3f} m from the target pose (limit safety.max_distance_m = 0.45)"
+    trials = [_rec(False, 9.0, 1.0, 5, reason=far.format(d)) for d in (0.450, 0.451, 0.452)]
+    trials.append(_rec(False, 9.0, 1.0, 5, reason="safety: command turns 61.0 deg from the target pose "
+                                                   "(limit safety.max_angle_deg = 60)"))
+    trials.append(_rec(False, 9.0, 1.0, 5, reason="safety: command leaves the workspace box (z=-0.012)"))
+    trials.append(_rec(False, 9.0, 1.0, 5, reason="unreachable"))
+    assert cell_metrics(trials)["reasons"] == {"safety: max_distance_m": 3, "safety: max_angle_deg": 1,
+                                               "safety: workspace box": 1, "unreachable": 1}
+
+
 def test_wall_time_per_step_is_weighted_by_steps():
     a, b = _rec(True, 1, 1, 10), _rec(True, 1, 1, 30)
     a["timing"] = {"steps": 10, "ms_per_step_mean": 2.0}

@@ -14,10 +14,24 @@ failed: every reason but "converged".
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+
+_SAFETY_LIMIT = re.compile(r"^safety: .*\(limit safety\.(\w+) = ")
+
+
+def reason_kind(reason: str) -> str:
+    """The reason a cell counts a trial under: a safety stop by the limit it hit ("safety: max_distance_m"),
+    not by its measured value, so that one limit is one count; any other reason as it is."""
+    m = _SAFETY_LIMIT.match(reason)
+    if m:
+        return f"safety: {m.group(1)}"
+    if reason.startswith("safety: ") and "leaves the workspace box" in reason:
+        return "safety: workspace box"
+    return reason
 
 
 def _mean(values: Sequence[float]) -> float | None:
@@ -38,7 +52,8 @@ def cell_metrics(trials: Sequence[dict[str, Any]]) -> dict[str, Any]:
     checked = [t for t in trials if t.get("success") is not None]
     reasons: dict[str, int] = {}
     for t in trials:
-        reasons[t["reason"]] = reasons.get(t["reason"], 0) + 1
+        kind = reason_kind(t["reason"])  # each trial's own message stays in results.json
+        reasons[kind] = reasons.get(kind, 0) + 1
     # wall time per step, over every step of every trial (a trial's mean weighted by its step count)
     steps = [t["timing"]["steps"] for t in trials if t.get("timing", {}).get("steps")]
     ms = [t["timing"]["ms_per_step_mean"] for t in trials if t.get("timing", {}).get("steps")]
