@@ -185,6 +185,9 @@ class StandInTrainConfig(_Strict):
     eval_views: int = Field(1000, ge=1)
     threads: int | None = Field(2, ge=1)
     backend: Literal["auto", "gloo", "nccl"] = "auto"  # torchrun process group (auto: nccl on CUDA, else gloo)
+    # where the optimiser runs: "cpu" (the default: every shipped stage's figures are CPU runs), "cuda",
+    # "cuda:N", or "auto" (cuda when torch sees one). Batches are drawn and augmented on the CPU either way
+    device: str = Field("cpu", pattern=r"^(cpu|auto|cuda(:\d+)?)$")
 
 
 class StandInConfig(_Strict):

@@ -48,7 +48,7 @@ def stand_in_loss(enc: Tensor, swapped: Tensor, R_true: Tensor, t_true: Tensor, 
     point_err = (pred - true).norm(dim=-1).mean(-1)
     motion = (true - points).norm(dim=-1).mean(-1)
     rot_err = rotation_distance(R, R_true)
-    angle = rotation_distance(torch.eye(3).expand_as(R_true), R_true)
+    angle = rotation_distance(torch.eye(3, dtype=R_true.dtype, device=R_true.device).expand_as(R_true), R_true)
     qnorm = enc[:, 3:7].norm(dim=-1)
     terms = {
         "point": (point_err / (motion + eps_point)).mean(),

@@ -258,15 +258,16 @@ def predict_T_c_c0(torch, model, reference: np.ndarray, currents: np.ndarray, sy
     from vgmvs_pretrain.scene_loss import decode_T_c_c0
 
     ref = np.broadcast_to(reference, currents.shape)
-    x = to_input(torch, np.stack([ref, currents], axis=1))
+    device = next(model.parameters()).device
+    x = to_input(torch, np.stack([ref, currents], axis=1)).to(device)
     enc = model.predict_pose_enc(model.aggregate(x, pose_only=True))[:, 1]
-    R, t = decode_T_c_c0(enc, torch.zeros(len(enc), dtype=torch.bool))
-    R, t = R.double().numpy(), t.double().numpy()
+    R, t = decode_T_c_c0(enc, torch.zeros(len(enc), dtype=torch.bool, device=device))
+    R, t = R.double().cpu().numpy(), t.double().cpu().numpy()
     if not symmetric:
         return R, t
     enc2 = model.predict_pose_enc(model.aggregate(x.flip(1), pose_only=True))[:, 1]
-    R2, t2 = decode_T_c_c0(enc2, torch.ones(len(enc2), dtype=torch.bool))
-    R2, t2 = R2.double().numpy(), t2.double().numpy()
+    R2, t2 = decode_T_c_c0(enc2, torch.ones(len(enc2), dtype=torch.bool, device=device))
+    R2, t2 = R2.double().cpu().numpy(), t2.double().cpu().numpy()
     from vgmvs_vggt.symmetric import symmetric_mean  # the estimator's own average (symmetric: true)
 
     out_R, out_t = np.empty_like(R), np.empty_like(t)
@@ -371,6 +372,22 @@ def _rank_spread(torch, model, dist) -> dict:
     return {"world_size": dist.world, "max_abs_diff_across_ranks": spread}
 
 
+def training_device(torch, name: str, dist):
+    """The torch device of ``train.device``: "auto" is cuda when torch sees one; under torchrun each process
+    takes the GPU of its local rank."""
+    if name == "auto":
+        name = "cuda" if torch.cuda.is_available() else "cpu"
+    if name.startswith("cuda"):
+        if not torch.cuda.is_available():
+            raise ValueError(f"train.device {name!r}: this torch sees no CUDA device (torch {torch.__version__}); "
+                             "use train.device=cpu")
+        if dist.enabled:
+            name = f"cuda:{dist.local_rank}"
+        torch.backends.cuda.matmul.allow_tf32 = True  # TF32 matmuls: the loss's ε is far above their rounding
+        torch.backends.cudnn.allow_tf32 = True
+    return torch.device(name)
+
+
 def _anneal(pair: tuple[float, float], progress: float) -> float:
     start, end = pair
     return float(math.exp(math.log(start) + (math.log(end) - math.log(start)) * min(1.0, progress)))
@@ -446,7 +463,8 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     if with_depth and not any(t.depths is not None for t in tasks):
         raise ValueError("train.depth_weight > 0 but no training view has a depth label; render the views "
                          "with data.store_depth: true")
-    model = initial_model(tc, with_depth)
+    device = training_device(torch, tc.device, dist)
+    model = initial_model(tc, with_depth).to(device)
     model.train()
     opt = torch.optim.AdamW(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
     rng = np.random.default_rng([tc.seed, dist.rank] if dist.enabled else tc.seed)
@@ -458,7 +476,8 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     if dist.enabled:
         from torch.nn.parallel import DistributedDataParallel
 
-        pose_step = DistributedDataParallel(pose_step, find_unused_parameters=True)
+        pose_step = DistributedDataParallel(pose_step, find_unused_parameters=True,
+                                            device_ids=[device.index] if device.type == "cuda" else None)
 
     def save_checkpoint() -> None:
         if dist.main:
@@ -504,20 +523,22 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
         x = to_input(torch, b.images)
         x = photometric_jitter(torch, x, rng)
         pasted = paste_occluders(x, rng, tc.p_occluder, np.where(b.swapped, 0, 1))
-        out = pose_step(x)
+        out = pose_step(x.to(device, non_blocking=True))
         enc = (out[0] if with_depth else out)[:, 1]
-        loss, terms = stand_in_loss(enc, torch.from_numpy(b.swapped), torch.from_numpy(b.R), torch.from_numpy(b.t),
-                                    torch.from_numpy(b.points), eps_p / 1000.0 / scale, math.radians(eps_r),
+        labels = (torch.from_numpy(a).to(device, non_blocking=True) for a in (b.swapped, b.R, b.t, b.points))
+        loss, terms = stand_in_loss(enc, *labels, eps_p / 1000.0 / scale, math.radians(eps_r),
                                     tc.rot_weight, tc.qnorm_weight)
         if with_depth:  # the dense auxiliary loss; a pasted box is not the scene, so its pixels carry no label
             b.depth[pasted] = 0.0
-            terms["depth"] = depth_loss(out[1], torch.from_numpy(b.depth))
+            terms["depth"] = depth_loss(out[1], torch.from_numpy(b.depth).to(device))
             loss = loss + tc.depth_weight * terms["depth"]
         opt.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), tc.grad_clip)
         opt.step()
         step += 1
+        if device.type == "cuda":  # the step's kernels are queued: its time is when they are done
+            torch.cuda.synchronize(device)
         dt = time.perf_counter() - t0
         if dist.enabled:  # every rank takes the slowest rank's time: the same schedule and the same stop
             slowest = torch.tensor([dt], dtype=torch.float64)
@@ -551,7 +572,7 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     final["symmetric"] = (evaluate(torch, model, val, tc.eval_views, symmetric=True) if val_refs is None else
                           evaluate(torch, model, val_refs.shards, refs.views_per_reference, symmetric=True))
     weights = out_dir / "model.safetensors"
-    checkpoint.write_weights(model.state_dict(), weights, tc.preset, step)
+    checkpoint.write_weights({k: v.cpu() for k, v in model.state_dict().items()}, weights, tc.preset, step)
     summary = {"steps": step, "train_minutes": elapsed / 60.0, "pairs_seen": step * tc.batch_size,
                "train_views": sum(len(t) for t in tasks) + (len(ref_sets) if ref_sets else 0),
                "held_out": final, "weights": weights.name, "ddp": ddp}
