@@ -6,15 +6,6 @@
     && cp runs/pretrain/model.safetensors models/vggt_omega_small_sim/
 - path: data/{scene}
   made_by: vgmvs collect configs/collect/{scene}.yaml --out data/{scene}
-- path: artifacts/{scene}/sim3.json
-  made_by: >-
-    vgmvs collect configs/collect/{scene}.yaml --out data/{scene}
-    && vgmvs adapt configs/adapt/sim3_vggt_omega_small.yaml --dataset data/{scene} --out artifacts/{scene}/sim3.json
-- path: artifacts/{scene}/finetune.safetensors
-  made_by: >-
-    vgmvs collect configs/collect/{scene}.yaml --out data/{scene}
-    && vgmvs adapt configs/adapt/finetune_vggt_omega_small.yaml --dataset data/{scene}
-    --out artifacts/{scene}/finetune.safetensors
 - path: models/vggt_omega_small_scenes/model.safetensors
   made_by: >-
     vgmvs pretrain scene-train configs/pretrain/vggt_omega_small_scenes.yaml --out runs/standin

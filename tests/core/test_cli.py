@@ -53,9 +53,9 @@ def test_missing_artifact_names_the_command_that_makes_it(tmp_path, capsys):
     """A run whose adapter file is missing says which `vgmvs` command makes it."""
     from vgmvs.artifacts import hint_for
 
-    hint = hint_for("artifacts/cable_picking/sim3.json: not found", start=ROOT)
+    hint = hint_for("artifacts/cable_picking/standin/sim3.json: not found", start=ROOT)
     assert "vgmvs collect configs/collect/cable_picking.yaml" in hint
-    assert "--out artifacts/cable_picking/sim3.json" in hint
+    assert "--out artifacts/cable_picking/standin/sim3.json" in hint
     assert hint_for("some/other/file: not found", start=ROOT) is None
     assert "vgmvs collect" in hint_for(f"[Errno 2] No such file: '{ROOT}/data/ram_insertion/meta.json'", start=ROOT)
     # a run folder's own data/ is not the manifest's data/{scene}
