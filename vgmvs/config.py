@@ -77,6 +77,11 @@ class LoopConfig(Strict):
     max_step_t_mm: float = Field(20.0, gt=0)  # per-tick clamp on the commanded translation
     max_step_R_deg: float = Field(10.0, gt=0)  # per-tick clamp on the commanded rotation
     settle_s: float = Field(0.0, ge=0)  # robot time to wait after convergence before the task motion
+    # which TCP pose the increment is applied to (beyond the paper; docs/loop.md): "current", the pose when the
+    # command is sent (paper eq:command), or "capture", the pose at the frame's exposure (Frame.T_w_e), which
+    # is where the estimate was measured: with frames that arrive late (robot.realism's frame delay) the
+    # paper's rule applies an old error to a pose that has moved since
+    command_from: Literal["current", "capture"] = "current"
     # Premature-convergence guard (beyond the paper; the defaults are the paper's rule, docs/loop.md). A tick
     # "counts" when its increment is below tau_t_mm / tau_R_deg and the estimate passes every gate set below;
     # the loop converges after `converge_ticks` counting ticks in a row (ticks that do not count are commanded).

@@ -158,7 +158,7 @@ def servo(
 
             if record.ok:
                 record.T_e_e0_cmd = clamp_increment(T_e_e0, clamp_t, clamp_R)
-                record.T_w_e_cmd = T_w_e @ record.T_e_e0_cmd  # eq:command
+                record.T_w_e_cmd = _command_base(loop, frame, T_w_e) @ record.T_e_e0_cmd  # eq:command
                 robot.command(record.T_w_e_cmd)
             robot.advance(dt)
         except RobotError as exc:  # a refusal, a vendor error state or a safety violation: the trial's reason
@@ -183,6 +183,16 @@ def servo(
             _stop(robot, info)
             return "estimator_failed", records
         k += 1
+
+
+def _command_base(loop: LoopConfig, frame, T_w_e_now: np.ndarray) -> np.ndarray:
+    """The TCP pose the increment is applied to (``loop.command_from``)."""
+    if loop.command_from == "current":
+        return T_w_e_now
+    if frame.T_w_e is None:
+        raise ConfigError("loop.command_from: capture needs frames that carry the TCP pose at exposure "
+                          "(Frame.T_w_e); this robot's do not: use command_from: current")
+    return frame.T_w_e
 
 
 def _finish(record: StepRecord | None, tick_start: float, records: list[StepRecord],

@@ -242,3 +242,49 @@ def test_gate_without_the_info_key_is_a_config_error(registry):
 
     with pytest.raises(ConfigError, match="min_confidence.*symmetric"):
         run(registry, loop={"min_confidence": 0.5})
+
+
+# ---------------------------------------------------------------- late frames: loop.command_from (docs/loop.md)
+def run_late_frames(registry, command_from, drop_pose=False):
+    """The kinematic robot with every frame one tick old (robot.realism's frame_delay_frames: 1), the oracle."""
+    cfg = make_cfg(loop={"command_from": command_from, "timeout_s": 4.0}, trial={"perturbation": "small", "seed": 3})
+    parts = build_components(cfg, registry)
+    capture, kept = parts.robot.capture, []
+
+    def late_capture():
+        kept.append(capture())
+        frame = kept.pop(0) if len(kept) > 1 else kept[0]
+        if drop_pose:
+            frame.T_w_e = None
+        return frame
+
+    def reset(T_w_e):  # a reset starts a new stream, as robot.realism's does (no frame of the reference pose)
+        kept.clear()
+        return robot_reset(T_w_e)
+
+    robot_reset = parts.robot.reset
+    parts.robot.capture, parts.robot.reset = late_capture, reset
+    try:
+        return run_trial(cfg, parts)
+    finally:
+        parts.close()
+
+
+def test_a_late_frame_applied_at_its_capture_pose_converges_where_the_paper_rule_oscillates(registry):
+    """One frame of delay: the paper's rule applies an old error to the moved TCP, a full-gain loop without
+    damping, and stops where an increment happens to dip below τ; applied at the pose where it was measured,
+    the increment is the way to the goal."""
+    paper = run_late_frames(registry, "current")
+    at_capture = run_late_frames(registry, "capture")
+    assert at_capture.converged and at_capture.e_t_mm < 0.05, (at_capture.reason, at_capture.e_t_mm)
+    assert at_capture.iterations < 25  # 119 mm at the kinematic robot's 8.3 mm a tick, then exact
+    # undamped: after the approach the paper rule's error keeps swinging (2.9 / 5.5 / 8.3 mm here) to the timeout
+    assert paper.reason == "timeout"
+    assert min(s.e_t_mm for s in paper.steps[-30:]) > 1.0 and max(s.e_t_mm for s in paper.steps[-30:]) > 5.0
+
+
+def test_capture_without_the_capture_pose_is_a_config_error_not_a_silent_fallback(registry):
+    from vgmvs.config import ConfigError
+
+    with pytest.raises(ConfigError, match=r"command_from: capture needs .*Frame.T_w_e"):
+        run_late_frames(registry, "capture", drop_pose=True)
