@@ -52,7 +52,7 @@ def write_weights(state_dict: dict, out: Path, preset: str, step: int) -> None:
     """A model's weights as a ``.safetensors`` file with official key names and the preset in its metadata."""
     from safetensors.torch import save_file
 
-    save_file({k: v.contiguous() for k, v in state_dict.items()}, str(out),
+    save_file({k: v.detach().cpu().contiguous() for k, v in state_dict.items()}, str(out),  # a GPU run's too
               metadata={"preset": preset, "variant": "vggt_omega", "steps": str(step)})
 
 

@@ -20,7 +20,8 @@ from vgmvs import se3
 def servo_free(rig, predict, T_w_c_start: np.ndarray, scale: float, max_iterations: int = 40,
                tau_t_m: float = 0.0003, tau_R_rad: float = math.radians(0.3), T_w_c0: np.ndarray | None = None) -> dict:
     """Run one start; ``predict(rgb) -> (R, t_normalised)`` of T_c_c0. Returns terminal errors and iterations,
-    measured against ``T_w_c0`` (default: the rig's own reference)."""
+    measured against ``T_w_c0`` (default: the rig's own reference), and the end pose in the reference camera's
+    frame (``T_c0_c_end``, nested lists)."""
     T_w_c0 = rig.T_w_c0 if T_w_c0 is None else T_w_c0
     from vgmvs.loop import clamp_increment
 
@@ -40,7 +41,7 @@ def servo_free(rig, predict, T_w_c_start: np.ndarray, scale: float, max_iteratio
     start = se3.inv(T_w_c0) @ T_w_c_start
     return {"converged": converged, "iterations": iterations, "e_t_mm": se3.translation_norm(err) * 1e3,
             "e_R_deg": math.degrees(se3.angle(err)), "start_t_mm": se3.translation_norm(start) * 1e3,
-            "start_R_deg": math.degrees(se3.angle(start))}
+            "start_R_deg": math.degrees(se3.angle(start)), "T_c0_c_end": err.tolist()}
 
 
 def sample_start(T_w_c0: np.ndarray, look_at_w: np.ndarray, kind: str, rng: np.random.Generator) -> np.ndarray:

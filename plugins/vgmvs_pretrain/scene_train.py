@@ -572,7 +572,7 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     final["symmetric"] = (evaluate(torch, model, val, tc.eval_views, symmetric=True) if val_refs is None else
                           evaluate(torch, model, val_refs.shards, refs.views_per_reference, symmetric=True))
     weights = out_dir / "model.safetensors"
-    checkpoint.write_weights({k: v.cpu() for k, v in model.state_dict().items()}, weights, tc.preset, step)
+    checkpoint.write_weights(model.state_dict(), weights, tc.preset, step)
     summary = {"steps": step, "train_minutes": elapsed / 60.0, "pairs_seen": step * tc.batch_size,
                "train_views": sum(len(t) for t in tasks) + (len(ref_sets) if ref_sets else 0),
                "held_out": final, "weights": weights.name, "ddp": ddp}
