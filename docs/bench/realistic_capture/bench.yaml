@@ -1,9 +1,10 @@
 # The realistic profile's frame delay against loop.command_from (docs/loop.md): the paper's rule ("current",
 # the increment applied to the TCP pose when the command is sent) beside "capture" (applied to the pose at the
-# frame's exposure, where the estimate was measured). RAM insertion, the realistic robot and the methods of
-# configs/bench/table1_realistic.yaml (same seeds, artifacts and checkpoint):
+# frame's exposure, where the estimate was measured). RAM insertion's pose cells and the cable scenes' Large cell,
+# the realistic robot and the methods of configs/bench/table1_realistic.yaml (same seeds, artifacts and
+# checkpoints):
 #   vgmvs bench docs/bench/realistic_capture/bench.yaml --trials 10 --workers 1 --out runs/realistic_capture
-name: "The frame delay and loop.command_from (realistic profile, RAM insertion)"
+name: "The frame delay and loop.command_from (realistic profile)"
 seed: 0
 loop: {rate_hz: 30, tau_t_mm: 0.3, tau_R_deg: 0.3, timeout_s: 60, settle_s: 0.2}
 settings:
@@ -52,4 +53,34 @@ tasks:
       realism: {}
     settings: [small, large]
     methods: [oracle, oracle_capture, vgmvs_ft, vgmvs_ft_capture, orb_ibvs, orb_ibvs_capture]
+  cable_picking:
+    label: Cable picking
+    scene: {type: pybullet_scene, name: cable_picking}
+    robot:
+      type: pybullet_panda
+      gripper_opening: 0.04
+      camera: {height: 240, width: 320, renderer: tiny}
+      mount_error_mm: [2.0, -1.0, 1.5]
+      mount_error_deg: [0.5, -0.3, 0.4]
+      realism: {}
+    settings: [large]
+    methods: [oracle, oracle_capture, vgmvs_ft, vgmvs_ft_capture, orb_ibvs, orb_ibvs_capture]
+    overrides:  # the cable scenes' own stand-in
+      vgmvs_ft: {estimator: {checkpoint: models/vggt_omega_small_scenes_cables/model.safetensors}}
+      vgmvs_ft_capture: {estimator: {checkpoint: models/vggt_omega_small_scenes_cables/model.safetensors}}
+  cable_insertion:
+    label: Cable insertion
+    scene: {type: pybullet_scene, name: cable_insertion}
+    robot:
+      type: pybullet_panda
+      gripper_opening: 0.012
+      camera: {height: 240, width: 320, renderer: tiny}
+      mount_error_mm: [2.0, -1.0, 1.5]
+      mount_error_deg: [0.5, -0.3, 0.4]
+      realism: {}
+    settings: [large]
+    methods: [oracle, oracle_capture, vgmvs_ft, vgmvs_ft_capture, orb_ibvs, orb_ibvs_capture]
+    overrides:  # the cable scenes' own stand-in
+      vgmvs_ft: {estimator: {checkpoint: models/vggt_omega_small_scenes_cables/model.safetensors}}
+      vgmvs_ft_capture: {estimator: {checkpoint: models/vggt_omega_small_scenes_cables/model.safetensors}}
 plot: {task: ram_insertion, setting: large, trial: 0}
