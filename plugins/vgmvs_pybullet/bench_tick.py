@@ -10,7 +10,11 @@ median over ``--ticks`` ticks is reported per (renderer, size), after one warm-u
 from __future__ import annotations
 
 import argparse
+import contextlib
+import ctypes
 import json
+import os
+import sys
 import time
 
 import numpy as np
@@ -71,11 +75,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print JSON rows instead of a table")
 
 
+@contextlib.contextmanager
+def c_stdout_to_stderr():
+    """Send what C code prints on stdout (the EGL plugin's GL vendor and version lines) to stderr, so that the
+    output of ``--json`` parses as JSON."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    os.dup2(2, 1)
+    try:
+        yield
+    finally:
+        ctypes.CDLL(None).fflush(None)  # C stdio buffers a redirected stdout: flush it while it points at stderr
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 def run(args: argparse.Namespace) -> int:
-    rows = bench(args.scene, args.sizes, args.renderers, args.ticks, supersample=args.supersample)
     if args.json:
+        with c_stdout_to_stderr():
+            rows = bench(args.scene, args.sizes, args.renderers, args.ticks, supersample=args.supersample)
         print(json.dumps(rows, indent=1))
         return 0
+    rows = bench(args.scene, args.sizes, args.renderers, args.ticks, supersample=args.supersample)
     print(f"{'scene':<16} {'renderer':<8} {'HxW':<9} {'tick ms (median)':>16} {'render ms':>10}")
     for r in rows:
         print(f"{r['scene']:<16} {r['renderer']:<8} {r['hw']:<9} {r['median_tick_ms']:>16.1f} "
