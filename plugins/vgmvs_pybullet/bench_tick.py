@@ -77,8 +77,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 @contextlib.contextmanager
 def c_stdout_to_stderr():
-    """Send what C code prints on stdout (the EGL plugin's GL vendor and version lines) to stderr, so that the
-    output of ``--json`` parses as JSON."""
+    """Send what C code prints on stdout to stderr for the duration, so that the output of ``--json`` parses."""
     sys.stdout.flush()
     saved = os.dup(1)
     os.dup2(2, 1)
@@ -91,12 +90,12 @@ def c_stdout_to_stderr():
 
 
 def run(args: argparse.Namespace) -> int:
+    # the EGL plugin prints from C at load, first render and disconnect: off stdout for the whole bench
+    with c_stdout_to_stderr() if args.json else contextlib.nullcontext():
+        rows = bench(args.scene, args.sizes, args.renderers, args.ticks, supersample=args.supersample)
     if args.json:
-        with c_stdout_to_stderr():
-            rows = bench(args.scene, args.sizes, args.renderers, args.ticks, supersample=args.supersample)
         print(json.dumps(rows, indent=1))
         return 0
-    rows = bench(args.scene, args.sizes, args.renderers, args.ticks, supersample=args.supersample)
     print(f"{'scene':<16} {'renderer':<8} {'HxW':<9} {'tick ms (median)':>16} {'render ms':>10}")
     for r in rows:
         print(f"{r['scene']:<16} {r['renderer']:<8} {r['hw']:<9} {r['median_tick_ms']:>16.1f} "
