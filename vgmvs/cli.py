@@ -1,7 +1,8 @@
 """``vgmvs`` command line: run, validate, plugins, plus the commands in ``vgmvs/commands/`` and plugins'.
 
-Exit codes: 0 when the command itself worked (a non-converged trial is a result), 2 for bad input
-(config, arguments), 1 for anything else that went wrong.
+Exit codes: 2 for bad input (config, arguments), 130 on Ctrl-C, 1 for anything else that went wrong, else 0;
+``vgmvs run`` also says how its trial ended (vgmvs/exit_codes.py: 0 done, 3 not converged or task failed, 4 a
+safety stop or robot error). A bench records every ending as a result and exits 0.
 """
 
 from __future__ import annotations
@@ -21,6 +22,15 @@ from pathlib import Path
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from vgmvs.config import ConfigError
+
+
+class Parser(argparse.ArgumentParser):
+    """An ArgumentParser that takes no abbreviations: ``--set`` must not be read as ``--settings``. The
+    subcommands' parsers, plugins' included, are of this class too (add_subparsers makes parsers of its own)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs["allow_abbrev"] = False
+        super().__init__(*args, **kwargs)
 
 
 def _add_run_args(parser: argparse.ArgumentParser) -> None:
@@ -44,6 +54,7 @@ def load_run_config_arg(config: str, overrides: list[str]):
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from vgmvs.exit_codes import INTERRUPTED, run_exit_code
     from vgmvs.outputs import write_result
     from vgmvs.runner import build_components, make_observers, run_trial
 
@@ -71,7 +82,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:  # outside the loop (which stops the arm itself and returns "interrupted")
         parts.robot.stop()
         print("interrupted: the robot was stopped; no result written", file=sys.stderr)
-        return 130
+        return INTERRUPTED
     finally:
         parts.close()
     write_result(result, cfg.model_dump(mode="json"), out, plot=cfg.record.plot)
@@ -80,7 +91,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         s = result.info["safety"]
         print(f"dry run: {s['commands']} commands not sent, largest step {s['max_step_mm']:.2f} mm / "
               f"{s['max_step_deg']:.2f} deg, ended by {result.reason}")
-    return 130 if result.reason == "interrupted" else 0
+    return run_exit_code(result, dry_run=cfg.safety.dry_run)
 
 
 def _fmt(value: float | None, unit: str) -> str:
@@ -146,10 +157,14 @@ def cmd_plugins(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="vgmvs", description="Visual servoing with visual geometry models")
+    parser = Parser(prog="vgmvs", description="Visual servoing with visual geometry models")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("run", help="run one servo trial")
+    from vgmvs.exit_codes import EPILOG
+
+    p = sub.add_parser("run", help="run one servo trial", description="Run one servo trial: reference, start "
+                       "pose, closed loop, task motion; print the terminal errors and write result.json, steps.csv, "
+                       "plot.png to --out.", epilog=EPILOG)
     _add_run_args(p)
     p.add_argument("--out", default="runs/latest", help="output folder (default: runs/latest)")
     p.add_argument("--rerun", default=None, metavar="PATH", help="write a rerun recording (.rrd)")

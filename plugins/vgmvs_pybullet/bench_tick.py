@@ -112,7 +112,8 @@ def register(subparsers) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m vgmvs_pybullet.bench_tick", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m vgmvs_pybullet.bench_tick", description=__doc__.split("\n")[0],
+                                     allow_abbrev=False)
     add_arguments(parser)
     return run(parser.parse_args(argv))
 

@@ -29,7 +29,7 @@ def test_run_kinematic_oracle_writes_results(tmp_path, capsys):
 def test_non_converged_trial_is_a_result_not_a_crash(tmp_path):
     rc = main(["run", str(ROOT / "configs/kinematic_oracle.yaml"), "--out", str(tmp_path),
                "--set", "estimator.failure_rate=1.0", "--set", "record.plot=false"])
-    assert rc == 0
+    assert rc == 3  # not converged: a result, with its own exit code (tests/test_exit_codes.py)
     result = json.loads((tmp_path / "result.json").read_text())
     assert result["converged"] is False and result["reason"] == "estimator_failed"
 

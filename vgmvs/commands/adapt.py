@@ -116,7 +116,7 @@ def register(subparsers: Any) -> None:
 def main(argv: list[str] | None = None) -> int:
     """``python -m vgmvs.commands.adapt CONFIG ...``: the same command without the other subcommands
     (``torchrun ... -m vgmvs.commands.adapt`` or ``torchrun ... -m vgmvs.cli adapt`` both work)."""
-    parser = argparse.ArgumentParser(prog="vgmvs adapt", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="vgmvs adapt", description=__doc__.split("\n")[0], allow_abbrev=False)
     _add_args(parser)
     args = parser.parse_args(argv)
     try:

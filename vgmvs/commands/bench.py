@@ -39,13 +39,30 @@ def register(subparsers) -> None:
                    help="also copy table.md, table.csv, README.md and the plots to DIR (e.g. docs/bench)")
     p.add_argument("--report-only", action="store_true",
                    help="with --resume: write the outputs from the trials finished so far, run nothing")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a bench config field, e.g. --set seed=8123 or --set loop.tau_t_mm=0.1 "
+                   "(repeatable; as `vgmvs run --set`)")
     p.add_argument("--dry-run", action="store_true", help="validate the config and print the plan; run nothing")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_bench)
 
 
+def _load(config: str, overrides: list[str]):
+    """The bench config of CONFIG with its --set overrides (the file's folder kept for relative paths)."""
+    from vgmvs.bench import load_bench_config, parse_bench_config
+    from vgmvs.config import apply_overrides, load_yaml
+    from vgmvs.resources import find_config
+
+    if not overrides:
+        return load_bench_config(config)
+    file = find_config(config)
+    bench = parse_bench_config(apply_overrides(load_yaml(file), overrides), str(file))
+    bench._config_dir = file.resolve().parent
+    return bench
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
-    from vgmvs.bench import load_bench_config, plan_trials, run_bench
+    from vgmvs.bench import plan_trials, run_bench
     from vgmvs.plugins import default_registry
 
     if args.trials is not None and args.trials < 1:
@@ -62,7 +79,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return 2
     filters = {"tasks": _names(args.tasks), "settings": _names(args.settings), "methods": _names(args.methods)}
     if args.dry_run:
-        bench = load_bench_config(args.config)
+        bench = _load(args.config, args.overrides)
         plan = plan_trials(bench, default_registry(), trials=args.trials, source=args.config, **filters)
         cells: dict[tuple[str, str, str], int] = {}
         for t in plan:  # guarded trials (a `guard:` block) are their own cells, in table_guard.md
@@ -76,7 +93,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from vgmvs.bench.engine import BenchError
 
     try:
-        outcome = run_bench(args.config, args.out, trials=args.trials, workers=args.workers, resume=args.resume,
+        config = _load(args.config, args.overrides) if args.overrides else args.config
+        outcome = run_bench(config, args.out, trials=args.trials, workers=args.workers, resume=args.resume,
                             record_trial=True if args.record_trial else None, progress=not args.no_progress,
                             command=command, publish=args.publish, report_only=args.report_only,
                             backend=args.backend, address=args.address, **filters)

@@ -1,0 +1,37 @@
+"""The exit codes of ``vgmvs run``: what a script reads from a trial's end (README, ``vgmvs run --help``).
+
+A bench keeps every ending as a result (trials.jsonl); only a single run turns it into a code.
+"""
+
+from __future__ import annotations
+
+from vgmvs.types import RunResult
+
+DONE = 0  # converged and the task done (or the scene has no task check; a dry run that hit no limit)
+BAD_INPUT = 2  # a config or argument error: nothing moved (cli.user_error)
+NOT_CONVERGED = 3  # not converged (timeout, estimator failures, a simulated arm's refusal) or the task failed
+FAULT = 4  # a safety stop, a robot error (vendor reflex, stop, lost link, camera) or a component's exception
+INTERRUPTED = 130  # Ctrl-C (128 + SIGINT, as shells report it); the arm was stopped
+
+# Reasons of a trial stopped by a fault rather than ending as an outcome (vgmvs.types.REASONS); "safety: ..." too.
+# A simulated arm's "collision", "unreachable", "workspace" and "joint_limit" are outcomes, as in the paper's tables.
+FAULT_REASONS = frozenset({"error", "reflex", "protective_stop", "emergency_stop", "connection_lost", "robot_error",
+                           "camera"})
+
+EPILOG = (f"exit codes: {DONE} converged and the task done (or no task check; a dry run that broke no limit), "
+          f"{NOT_CONVERGED} not converged or the task failed, {FAULT} a safety stop, robot error or a component's "
+          f"exception (the arm was stopped), {BAD_INPUT} bad config or arguments, {INTERRUPTED} interrupted (Ctrl-C)")
+
+
+def run_exit_code(result: RunResult, dry_run: bool = False) -> int:
+    """The exit code of one trial's result."""
+    reason = result.reason
+    if reason == "interrupted":
+        return INTERRUPTED
+    if reason.startswith("safety") or reason in FAULT_REASONS:
+        return FAULT
+    if dry_run:  # the arm stands still, so a dry run ends by timeout: that is its normal end
+        return DONE
+    if reason == "converged" and result.success is not False:
+        return DONE
+    return NOT_CONVERGED
