@@ -47,6 +47,28 @@ def build_components(cfg: RunConfig, registry: Registry | None = None, source: s
     return Components(scene, robot, estimator, adapter, resolved["controller"].entry, resolved["controller"].config)
 
 
+def build_world(robot_section: Any, scene_section: Any | None, source: str = "<config>",
+                registry: Registry | None = None) -> tuple[Robot, Scene | None]:
+    """The robot, and the scene built around it when there is a scene section (teach, calibrate: on hardware the
+    world is real and there is none). Both are validated before the robot connects; a scene that fails to build
+    closes the robot."""
+    from vgmvs.config import resolve_component
+
+    registry = registry or default_registry()
+    robot_r = resolve_component("robot", robot_section, registry, source)
+    scene_r = resolve_component("scene", scene_section, registry, source) if scene_section is not None else None
+    robot = robot_r.entry.cls(robot_r.config)
+    if scene_r is None:
+        return robot, None
+    try:
+        scene = scene_r.entry.cls(scene_r.config)
+        scene.build(robot)
+    except BaseException:
+        robot.close()
+        raise
+    return robot, scene
+
+
 def make_observers(cfg: RunConfig, run_name: str = "vgmvs run", *,
                    T_e_c: np.ndarray | None = None) -> list[RunObserver]:
     """Observers requested by the ``record`` section. rerun is imported only when recording is on.

@@ -101,10 +101,12 @@ class PybulletArm(Robot):
         up = np.array([pos[0], pos[1], 0.0])  # from the tool axis out to the camera
         if np.linalg.norm(up) < 1e-6:
             up = np.array([1.0, 0.0, 0.0])
-        self._T_e_c = se3.look_at(pos, aim, up=up)
+        T_e_c_built = se3.look_at(pos, aim, up=up)
         error = se3.make(se3.rotvec_to_matrix(np.radians(config.mount_error_deg)),
                          np.array(config.mount_error_mm) / 1000.0)
-        self.T_e_c_true = self._T_e_c @ error
+        self.T_e_c_true = T_e_c_built @ error  # where the camera is
+        # what the loop is told: the built mount, or a calibrated one (mount:), as on a hardware arm
+        self._T_e_c = config.mount.matrix() if config.mount is not None else T_e_c_built
         self.camera = Renderer(self.client, config.camera, egl_loaded=egl)
         # the realism profile (None: the ideal camera and arm, and none of its code runs)
         self.realism = (Realism(config.realism, config.camera, self.camera.K, self._n, self._dt_phys)

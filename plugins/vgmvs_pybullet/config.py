@@ -7,7 +7,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from vgmvs.poseconfig import PoseSpec
-from vgmvs_pybullet.realism import RealismConfig
+from vgmvs_pybullet.realism_config import RealismConfig
 
 Vec3 = tuple[float, float, float]
 
@@ -52,6 +52,10 @@ class ArmConfig(BaseModel):
     # flange).
     mount_position_e: Vec3 | None = None
     mount_aim_e: Vec3 | None = None
+    # The nominal mount as a pose instead, as on the hardware arms: {position, quat_xyzw}, or the file `vgmvs
+    # calibrate hand-eye` wrote (mount: runs/hand_eye/hand_eye.yaml). It is what the loop believes; the
+    # simulated camera stays where the default mount and mount_error_* put it, so a calibration feeds the run.
+    mount: PoseSpec | None = None
     mount_error_mm: Vec3 = (0.0, 0.0, 0.0)  # true mount = nominal shifted by this (camera frame, mm) ...
     mount_error_deg: Vec3 = (0.0, 0.0, 0.0)  # ... and rotated by this rotation vector (deg): hand–eye error
     max_linear_speed: float = Field(0.25, gt=0)  # Cartesian TCP speed limit (m/s)
@@ -78,6 +82,13 @@ class ArmConfig(BaseModel):
     # a real camera and arm (noise, blur, latency, tracking error, calibration; realism.py, docs/realism.md);
     # None: the ideal simulator. `realism: {}` is the D405 / Panda profile with its defaults
     realism: RealismConfig | None = None
+
+    @model_validator(mode="after")
+    def _one_mount(self) -> ArmConfig:
+        if self.mount is not None and (self.mount_position_e is not None or self.mount_aim_e is not None):
+            raise ValueError("give either mount (a pose or a hand-eye file) or mount_position_e / mount_aim_e, "
+                             "not both")
+        return self
 
 
 class PandaConfig(ArmConfig):

@@ -58,8 +58,7 @@ def _load(config: str, overrides: list[str]):
 
 def cmd_hand_eye(args: argparse.Namespace) -> int:
     from vgmvs.calibration.procedure import calibrate, format_report, report, write_hand_eye
-    from vgmvs.config import resolve_component
-    from vgmvs.plugins import default_registry
+    from vgmvs.runner import build_world
     from vgmvs.types import RobotError
 
     overrides = list(args.overrides)
@@ -70,15 +69,8 @@ def cmd_hand_eye(args: argparse.Namespace) -> int:
     if args.no_refine:
         overrides.append("refine=false")
     cfg, path = _load(args.config, overrides)
-    registry = default_registry()
-    robot_r = resolve_component("robot", cfg.robot, registry, str(path))
-    scene_r = resolve_component("scene", cfg.scene, registry, str(path)) if cfg.scene is not None else None
-    robot = robot_r.entry.cls(robot_r.config)
+    robot, scene = build_world(cfg.robot, cfg.scene, str(path))
     try:
-        scene = None
-        if scene_r is not None:
-            scene = scene_r.entry.cls(scene_r.config)
-            scene.build(robot)
         log = (lambda m: print(m, file=sys.stderr)) if args.json else print
         cal = calibrate(cfg, robot, scene, source=str(path), log=log)
     except RobotError as exc:  # at the start pose, or a safety stop (poses that fail are skipped, not raised)

@@ -24,6 +24,22 @@ def _description(path: Path) -> str:
     return ""
 
 
+# The command each folder's configs are for, in the order `configs list` shows them; a top-level config, and a
+# real/ one but the teach configs, is a run config.
+COMMANDS = {"": "vgmvs run / validate", "real": "vgmvs run / validate (a real arm)", "real_teach": "vgmvs teach",
+            "collect": "vgmvs collect", "adapt": "vgmvs adapt", "bench": "vgmvs bench",
+            "calibrate": "vgmvs calibrate hand-eye", "contact": "vgmvs contact-bench",
+            "long_horizon": "vgmvs long-horizon run / bench / demo", "pretrain": "vgmvs pretrain"}
+
+
+def command_of(name: str) -> str:
+    """The command a bundled config (by name, e.g. ``bench/table1``) is for."""
+    folder = name.rpartition("/")[0]
+    if folder == "real" and name.endswith("_teach"):
+        folder = "real_teach"
+    return COMMANDS.get(folder, f"configs/{folder}")
+
+
 def cmd_configs(args: argparse.Namespace) -> int:
     from vgmvs import resources
 
@@ -31,9 +47,15 @@ def cmd_configs(args: argparse.Namespace) -> int:
         root = resources.folder("configs")
         names = resources.config_names()
         width = max(len(n) for n in names)
+        order = list(COMMANDS.values())
+        groups: dict[str, list[str]] = {}
         for name in names:
-            desc = _description(root / f"{name}.yaml")
-            print(f"{name:{width}s}  {desc[:100]}" if desc else name)
+            groups.setdefault(command_of(name), []).append(name)
+        for command in sorted(groups, key=lambda c: order.index(c) if c in order else len(order)):
+            print(f"{command}:")
+            for name in groups[command]:
+                desc = _description(root / f"{name}.yaml")
+                print(f"  {name:{width}s}  {desc[:100]}" if desc else f"  {name}")
         print(f"({len(names)} configs in {root}; `vgmvs configs copy NAME DIR` copies one out to edit)")
         return 0
     if args.action == "show":
@@ -49,7 +71,8 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("configs", help="list, show or copy out the bundled configs",
                               description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="action", required=True)
-    sub.add_parser("list", help="bundled configs by name, with their first comment line")
+    sub.add_parser("list", help="bundled configs by name, grouped by the command they are for, with their first "
+                   "comment line")
     q = sub.add_parser("show", help="print a bundled config")
     q.add_argument("name", help="e.g. ram_insertion_oracle or bench/table1")
     q = sub.add_parser("copy", help="copy a bundled config (a group such as bench, or all) into a folder")

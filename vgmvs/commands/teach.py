@@ -74,9 +74,9 @@ def _parse(data: dict[str, Any], source: str):
 def cmd_teach(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from vgmvs.config import COMPONENT_SECTIONS, ConfigError, apply_overrides, load_yaml, resolve_component
-    from vgmvs.plugins import default_registry
+    from vgmvs.config import COMPONENT_SECTIONS, ConfigError, apply_overrides, load_yaml
     from vgmvs.resources import find_config, resolve_config_paths
+    from vgmvs.runner import build_world
     from vgmvs.safety import SafeRobot, SafetyViolation
     from vgmvs.taught import DATASET_DIR, TAUGHT_FILE, save_taught
     from vgmvs.types import RobotError
@@ -94,15 +94,8 @@ def cmd_teach(args: argparse.Namespace) -> int:
         raise ConfigError(f"{path}: scene: --goto-target needs a scene section whose target to go to")
     if not args.now and not sys.stdin.isatty():
         raise ConfigError("no terminal to wait for Enter on; pass --now to take the current pose")
-    registry = default_registry()
-    robot_r = resolve_component("robot", cfg.robot, registry, str(path))
-    scene_r = resolve_component("scene", cfg.scene, registry, str(path)) if has_scene else None
-    robot = robot_r.entry.cls(robot_r.config)
+    robot, scene = build_world(cfg.robot, cfg.scene if has_scene else None, str(path))
     try:
-        scene = None
-        if scene_r is not None:
-            scene = scene_r.entry.cls(scene_r.config)
-            scene.build(robot)
         if args.goto_target:
             T_target = scene.target_ee_pose()
             SafeRobot(robot, safety, T_target).reset(T_target)
