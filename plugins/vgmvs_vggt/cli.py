@@ -26,6 +26,18 @@ def add_commands(subparsers) -> None:
     fe.add_argument("--json", action="store_true", help="print JSON (path and inspect summary) instead of text")
     fe.set_defaults(func=cmd_fetch)
 
+    an = sub.add_parser("anchor", help="record a scene's anchor view (anchored readings) beside a model",
+                        description="Capture the reference view of RUN_CONFIG's scene with its robot (the view a run "
+                        "would use as its reference) and write OUT/NAME.png and OUT/NAME.json: the anchor that "
+                        "`estimator: {anchored: true}` reads every image against. A stand-in's anchor is the view it "
+                        "was trained against: record it with the config the model was trained for, into the "
+                        "model's anchors/ folder.")
+    an.add_argument("config", help="a run config (file or bundled name): its scene, robot and estimator")
+    an.add_argument("--out", required=True, help="the folder, usually <model folder>/anchors")
+    an.add_argument("--name", default=None, help="the anchor's name (default: the scene's name)")
+    an.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config field")
+    an.set_defaults(func=cmd_anchor)
+
     b = sub.add_parser("bench", help="latency of a servo step (reference cached) and of an uncached pair")
     b.add_argument("--preset", default="vggt_omega_small")
     b.add_argument("--height", type=int, default=None, help="input height (default 240; --train: 128)")
@@ -151,6 +163,15 @@ def summary_lines(info: dict) -> list[str]:
 def _one_line_error(exc: Exception) -> int:
     print(f"error: {exc}", file=sys.stderr)
     return 2
+
+
+def cmd_anchor(args: argparse.Namespace) -> int:
+    from vgmvs.resources import find_config
+
+    from .anchor_record import main_record
+
+    args.config = str(find_config(args.config))
+    return main_record(args)
 
 
 def cmd_inspect(args: argparse.Namespace) -> int:

@@ -10,6 +10,11 @@ camera+register tokens) and the camera head. The dense/depth head is never built
 
 On a CPU the plain step of a float32 VGGT-Ω model runs through :class:`fused_step.FusedOmegaStep` (the same
 computation in fewer kernels, built in ``set_reference``); ``fused_step: false`` keeps it on the modules.
+
+``anchored: true`` reads every image against the checkpoint's anchor view A instead of the reference
+(``anchor.py``): A is encoded once, the reference R is read once per ``set_reference`` (``T_R_A``), and each
+``estimate`` reads the current image C (``T_C_A``) and returns ``T_C_A inv(T_R_A)``. Everything above (the
+cache, the fused step, symmetric inference) applies to the two readings unchanged.
 """
 
 from __future__ import annotations
@@ -80,6 +85,18 @@ class VggtOmegaEstimator(Estimator):
         self._ref = None
         self._fused = None  # (FusedOmegaStep, FusedReference) while the fused step serves estimate()
         self.input_hw: tuple[int, int] | None = None
+        self.anchor = None  # anchor.Anchor in anchored mode
+        self._reference: Frame | None = None  # anchored: the user's reference R ...
+        self._reference_reading: RelativePose | None = None  # ... and its reading T_R_A (None: to be read)
+        if config.anchored:
+            from .anchor import load_anchor
+
+            self.anchor = load_anchor(config.checkpoint, config.anchor)
+            hw = self.target_hw(self.anchor.rgb.shape[:2])
+            if self.anchor.input_hw is not None and tuple(self.anchor.input_hw) != hw:
+                raise ValueError(f"estimator: anchor {self.anchor.name!r} was read at {self.anchor.input_hw[0]}x"
+                                 f"{self.anchor.input_hw[1]}, this estimator reads it at {hw[0]}x{hw[1]}; set "
+                                 "long_side as the model was trained")
 
     # ------------------------------------------------------------------ helpers
     def target_hw(self, hw: tuple[int, int]) -> tuple[int, int]:
@@ -151,6 +168,30 @@ class VggtOmegaEstimator(Estimator):
 
     # ------------------------------------------------------------------ Estimator
     def set_reference(self, frame: Frame) -> None:
+        if self.anchor is None:
+            self._encode_reference(frame)
+            return
+        self.anchor.check_camera(frame)
+        if self._ref is None and self._fused is None:
+            self._encode_reference(self.anchor.frame())  # once: A is the same for every reference
+        self._reference = frame
+        self._reference_reading = self._read(frame)
+
+    def estimate(self, frame: Frame) -> RelativePose:
+        if self.anchor is None:
+            return self._read(frame)
+        if self._reference is None:
+            raise EstimationError(f"{self.name}: call set_reference before estimate", reason="estimator_failed")
+        from .anchor import compose
+
+        if self._ref is None and self._fused is None:  # a new aggregator dropped A's cache: encode it again
+            self._encode_reference(self.anchor.frame())
+        if self._reference_reading is None:  # a new head: R reads differently now
+            self._reference_reading = self._read(self._reference)
+        return compose(self._read(frame), self._reference_reading)
+
+    def _encode_reference(self, frame: Frame) -> None:
+        """Cache the per-frame work of the first view of every pair (the reference, or the anchor)."""
         torch = self._torch
         self._ref = self._fused = None
         if self._uses_fused_step():
@@ -166,7 +207,8 @@ class VggtOmegaEstimator(Estimator):
             self._ref = self.model.encode_reference(x, both_slots=self.config.symmetric)
         self.input_hw = tuple(x.shape[-2:])
 
-    def estimate(self, frame: Frame) -> RelativePose:
+    def _read(self, frame: Frame) -> RelativePose:
+        """The pose of the cached first view in ``frame``'s camera (T_c_c0), up to scale."""
         if self._ref is None and self._fused is None:
             raise EstimationError(f"{self.name}: call set_reference before estimate", reason="estimator_failed")
         torch = self._torch
@@ -187,7 +229,16 @@ class VggtOmegaEstimator(Estimator):
         return self._to_estimate(enc if self.config.symmetric else enc[0], t0)
 
     def estimate_pair(self, reference_rgb: np.ndarray, current_rgb: np.ndarray) -> RelativePose:
-        """Uncached: both images through the whole network (what ``estimate`` must equal)."""
+        """Uncached: both images through the whole network (what ``estimate`` must equal); anchored, the two
+        readings against the anchor, each uncached, composed."""
+        if self.anchor is None:
+            return self._pair_reading(reference_rgb, current_rgb)
+        from .anchor import compose
+
+        return compose(self._pair_reading(self.anchor.rgb, current_rgb),
+                       self._pair_reading(self.anchor.rgb, reference_rgb))
+
+    def _pair_reading(self, reference_rgb: np.ndarray, current_rgb: np.ndarray) -> RelativePose:
         torch = self._torch
         t0 = time.perf_counter()
         ref = self.preprocess(reference_rgb)
@@ -228,6 +279,7 @@ class VggtOmegaEstimator(Estimator):
     def _refresh_fused_step(self) -> None:
         """The fused step holds the weights it was built with: rebuild it after a head swap (the reference's
         cache depends on the aggregator only and is kept)."""
+        self._reference_reading = None  # anchored: the reference is read again with the new weights
         if self._fused is not None:
             from .fused_step import FusedOmegaStep
 
@@ -235,6 +287,7 @@ class VggtOmegaEstimator(Estimator):
 
     def close(self) -> None:
         self._ref = self._fused = None
+        self._reference = self._reference_reading = None
 
 
 class VggtEstimator(VggtOmegaEstimator):

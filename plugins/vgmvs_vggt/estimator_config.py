@@ -30,6 +30,13 @@ class VggtOmegaConfig(BaseModel):
     # the plain step of a float32 VGGT-Ω model on a CPU through FusedOmegaStep (fused_step.py: the same pose to
     # float rounding, fewer kernels); false: through the model's modules (the reference implementation)
     fused_step: bool = True
+    # anchored readings (anchor.py): read the reference R and every current image C against the model's anchor
+    # view A and return T_C_R = T_C_A inv(T_R_A); A is encoded once, R read once per set_reference. False: read
+    # the pair (R, C) directly (the paper's use of VGGT-Ω)
+    anchored: bool = False
+    # which anchor: a name in the checkpoint's anchors/ folder, or a path to an anchor .json (None: the
+    # checkpoint's only anchor)
+    anchor: str | None = None
 
 
 class VggtConfig(VggtOmegaConfig):

@@ -1,0 +1,77 @@
+"""``vgmvs vggt anchor RUN_CONFIG --out FOLDER``: record a scene's anchor view the way a run records its reference.
+
+The anchor of a stand-in is the view it was trained against: the run config's robot (its camera, its true
+mount) at the scene's target, one capture, exactly what ``runner.capture_reference`` hands the estimator. The
+image, the intrinsics, the model input size of the config's estimator and how it was made go into
+``FOLDER/<name>.png`` and ``FOLDER/<name>.json`` (``anchor.py``).
+"""
+
+from __future__ import annotations
+
+import datetime
+import sys
+from pathlib import Path
+
+from vgmvs.config import load_run_config, resolve_component
+from vgmvs.plugins import default_registry
+
+from .anchor import Anchor, write_anchor
+
+
+def record_anchor(config_path: str | Path, out: str | Path, name: str | None = None,
+                  overrides: list[str] | None = None) -> Path:
+    """Capture the reference view of ``config_path``'s scene and robot; returns the anchor JSON's path."""
+    cfg = load_run_config(config_path, overrides)
+    registry = default_registry()
+    robot_r = resolve_component("robot", cfg.robot, registry, str(config_path))
+    scene_r = resolve_component("scene", cfg.scene, registry, str(config_path))
+    robot = robot_r.entry.cls(robot_r.config)
+    try:
+        scene = scene_r.entry.cls(scene_r.config)
+        scene.build(robot)
+        T_w_e0 = scene.target_ee_pose()
+        frame = scene.reference_frame()
+        if frame is None:
+            robot.reset(T_w_e0)
+            frame = robot.capture()
+        meta = {
+            "scene": getattr(scene_r.config, "name", None) or getattr(scene_r.config, "path", None),
+            "T_w_e": T_w_e0,
+            "T_e_c": robot.T_e_c,
+            "T_e_c_true": getattr(robot, "T_e_c_true", None),  # simulation: the mount the image was rendered with
+            "robot": cfg.robot.model_dump(mode="json", exclude_unset=True),
+            "image_hw": list(frame.hw),
+            "made_by": " ".join(["vgmvs vggt anchor", str(config_path), *(f"--set {o}" for o in overrides or [])]),
+            "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        }
+    finally:
+        robot.close()
+    input_hw = _model_input_hw(cfg, registry, str(config_path), frame.hw)
+    name = name or str(meta["scene"] or "anchor").replace("/", "_").removesuffix(".yaml")
+    anchor = Anchor(name=name, rgb=frame.rgb, K=frame.K, input_hw=input_hw, meta=meta)
+    return write_anchor(Path(out), anchor)
+
+
+def _model_input_hw(cfg, registry, source: str, hw: tuple[int, int]) -> tuple[int, int] | None:
+    """The size the config's estimator reads the anchor at (a VGGT-style estimator, built in plain mode: the
+    anchor it would load is the one being recorded); None for other estimators."""
+    if cfg.estimator.type not in ("vggt_omega", "vggt"):
+        return None
+    est_r = resolve_component("estimator", cfg.estimator, registry, source)
+    estimator = est_r.entry.cls(est_r.config.model_copy(update={"anchored": False}))
+    try:
+        return tuple(estimator.target_hw(hw))
+    finally:
+        estimator.close()
+
+
+def main_record(args) -> int:
+    from vgmvs.config import ConfigError
+
+    try:
+        path = record_anchor(args.config, args.out, args.name, args.set)
+    except (ConfigError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {path}")
+    return 0
