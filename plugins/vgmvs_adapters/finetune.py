@@ -22,7 +22,7 @@ from vgmvs_adapters.finetune_config import FinetuneConfig
 
 ARTIFACT_FORMAT = "vgmvs-finetune/1"
 # estimator options that change what the head sees or how its output is read: must match training
-_MUST_MATCH = ("long_side", "compose_with_reference", "preset")
+_MUST_MATCH = ("long_side", "compose_with_reference", "preset", "anchored")
 
 
 def read_artifact_meta(path: str | Path) -> dict[str, Any]:
@@ -70,6 +70,10 @@ class FinetuneAdapter(MetricAdapter):
             if getattr(cfg, key) != trained[key]:
                 raise ValueError(f"{self.config.path}: trained with estimator {key}={trained[key]!r}, this estimator "
                                  f"has {key}={getattr(cfg, key)!r}; use the same value as in training")
+        trained_anchor, anchor = self.meta.get("anchored"), getattr(estimator, "anchor", None)
+        if trained_anchor is not None and anchor is not None and anchor.name != trained_anchor:
+            raise ValueError(f"{self.config.path}: trained on readings against anchor {trained_anchor!r}, this "
+                             f"estimator reads against {anchor.name!r}; set estimator.anchor: {trained_anchor}")
         if hasattr(estimator, "load_camera_head"):
             estimator.load_camera_head(self.config.path)
         elif hasattr(estimator, "model"):

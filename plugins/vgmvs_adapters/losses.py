@@ -82,9 +82,13 @@ def pose_enc_to_q_t(enc: Tensor, compose_with_reference: bool = False) -> tuple[
     q1, t1 = quat_normalize(enc[:, 1, 3:7]), enc[:, 1, :3]
     if not compose_with_reference:
         return q1, t1
-    q0, t0 = quat_normalize(enc[:, 0, 3:7]), enc[:, 0, :3]
-    q = quat_mul(q1, quat_conj(q0))
-    return q, t1 - quat_rotate(q, t0)
+    return compose_inverse(q1, t1, quat_normalize(enc[:, 0, 3:7]), enc[:, 0, :3])
+
+
+def compose_inverse(q_a: Tensor, t_a: Tensor, q_b: Tensor, t_b: Tensor) -> tuple[Tensor, Tensor]:
+    """(q, t) of ``T_a inv(T_b)`` for (q, t) pairs: the anchored reading ``T_C_R = T_C_A inv(T_R_A)``."""
+    q = quat_mul(q_a, quat_conj(q_b))
+    return q, t_a - quat_rotate(q, t_b)
 
 
 def camera_to_ee(q_cc0: Tensor, t_cc0: Tensor, q_ec: Tensor, t_ec: Tensor) -> tuple[Tensor, Tensor]:

@@ -17,6 +17,12 @@ pixels. Held-out pairs are fixed and never augmented, so their tokens are comput
 head-only. Training pairs are cached only when augmentation is off (then a pair's tokens never change); with
 augmentation on, every step must run the aggregator on freshly augmented images. A trained aggregator
 (``trainable: model``) caches nothing: its tokens change with every step.
+
+Anchored readings (the estimator's ``anchored: true``): the loop reads every image against the anchor A, so
+the fine-tune trains what it uses. Each pair (reference R, current C) becomes the two sequences (A, C) and
+(A, R), read by the head and composed, ``T_C_R = T_C_A inv(T_R_A)``, before the hand–eye and the loss. The
+anchor is one more image of the store (never augmented); the tokens of (A, X) are cached per image X where
+the pairs above allow, so a fixed reference costs one sequence, not one per pair.
 """
 
 from __future__ import annotations
@@ -43,6 +49,7 @@ from vgmvs_adapters.finetune_config import FinetuneConfig
 from vgmvs_adapters.losses import (
     HandEye,
     camera_to_ee,
+    compose_inverse,
     matrix_to_quat,
     pose_enc_to_q_t,
     pose_errors,
@@ -117,17 +124,19 @@ class ImageStore:
     the uint8 rounding of resized images) and kept in memory: N * 3 * h * w bytes.
     """
 
-    def __init__(self, dataset, estimator, device: torch.device, progress: bool = False) -> None:
+    def __init__(self, dataset, estimator, device: torch.device, progress: bool = False,
+                 extra: list[np.ndarray] = ()) -> None:
+        """``extra``: more images (uint8 RGB) stored after the dataset's, at indices len(dataset), ..."""
         first = dataset.image(0)
         self.hw = tuple(estimator.target_hw(first.shape[:2])) if hasattr(estimator, "target_hw") else first.shape[:2]
-        it = range(len(dataset))
+        it = range(len(dataset) + len(extra))
         if progress:
             from tqdm import tqdm
 
             it = tqdm(it, desc="loading images", unit="img", leave=False)
         imgs = []
         for i in it:
-            rgb = first if i == 0 else dataset.image(i)
+            rgb = first if i == 0 else dataset.image(i) if i < len(dataset) else extra[i - len(dataset)]
             x = estimator.preprocess(rgb, self.hw)[0] if hasattr(estimator, "preprocess") else \
                 torch.from_numpy(rgb).permute(2, 0, 1).float() / 255.0
             imgs.append((x * 255.0).round().clamp(0, 255).to(torch.uint8).cpu())
@@ -268,7 +277,15 @@ class Trainer:
         total, warm = self.tc.epochs * self.steps, int(round(self.tc.warmup_epochs * self.steps))
         floor = self.tc.lr_min / self.tc.lr
         self.sched = torch.optim.lr_scheduler.LambdaLR(self.opt, lambda s: lr_factor(s, warm, total, floor))
-        self.store = ImageStore(dataset, estimator, self.device, progress=self.tc.progress and dist.main)
+        # anchored readings: the anchor is the store's last image; pairs (R, C) are read as (A, C) and (A, R)
+        self.anchor = getattr(estimator, "anchor", None)
+        self.anchor_index = len(dataset) if self.anchor is not None else None
+        if self.anchor is not None:
+            from vgmvs_adapters.pairs import dataset_frame
+
+            self.anchor.check_camera(dataset_frame(dataset, dataset.reference_index), "the dataset")
+        self.store = ImageStore(dataset, estimator, self.device, progress=self.tc.progress and dist.main,
+                                extra=[self.anchor.rgb] if self.anchor is not None else [])
         self.cache_train = self.tc.cache_tokens and not cfg.augment.enabled and not self.train_aggregator
         self._train_cache: dict[tuple[int, int], Tensor] = {}
         self.estimator_info = self.provenance.get("estimator", {"class": type(estimator).__name__})
@@ -326,8 +343,30 @@ class Trainer:
             params[0::2] = [1.0, 1.0, 1.0, 1.0, 0.0]  # identity parameters for the reference
         return aug.apply(flat, params).reshape(imgs.shape)
 
+    def _against_anchor(self, ref: np.ndarray, cur: np.ndarray, aug_params: np.ndarray | None
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """The sequences a pair batch is read as: (R, C) itself, or anchored (A, C) for every pair, then (A, R)
+        (``_camera_reading`` composes the two halves). The anchor is never augmented."""
+        if self.anchor_index is None:
+            return ref, cur, aug_params
+        first = np.full(2 * len(cur), self.anchor_index)
+        second = np.concatenate([cur, ref])
+        if aug_params is None:
+            return first, second, None
+        identity = np.broadcast_to(np.array([1.0, 1.0, 1.0, 1.0, 0.0]), (2 * len(cur), aug_params.shape[-1]))
+        return first, second, np.stack([identity, np.concatenate([aug_params[:, 1], aug_params[:, 0]])], axis=1)
+
+    def _camera_reading(self, enc: Tensor) -> tuple[Tensor, Tensor]:
+        """(q, t) of each pair's T_c_c0 from the head's encodings: anchored, T_C_A inv(T_R_A) of the halves."""
+        q, t = pose_enc_to_q_t(enc.float(), self.compose)
+        if self.anchor_index is None:
+            return q, t
+        b = q.shape[0] // 2
+        return compose_inverse(q[:b], t[:b], q[b:], t[b:])
+
     def _step_inputs(self, ref: np.ndarray, cur: np.ndarray, aug_params: np.ndarray | None) -> tuple[Any, float]:
         """What ``Trainable`` reads in a training step: images when it trains the aggregator, else tokens."""
+        ref, cur, aug_params = self._against_anchor(ref, cur, aug_params)
         if not self.train_aggregator:
             return self._tokens_for(ref, cur, aug_params)
         t0 = time.perf_counter()
@@ -337,7 +376,7 @@ class Trainer:
 
     def _predict(self, module: nn.Module, tokens: list) -> tuple[Tensor, Tensor]:
         enc, q_ec, t_ec, scale = module(tokens)
-        q_cc0, t_cc0 = pose_enc_to_q_t(enc.float(), self.compose)
+        q_cc0, t_cc0 = self._camera_reading(enc)
         return camera_to_ee(q_cc0, scale * t_cc0, q_ec, t_ec)
 
     def _fit_translation_scale(self) -> float:
@@ -348,9 +387,9 @@ class Trainer:
         with torch.no_grad():
             for k in range(0, len(pairs), max(1, self.b_local)):
                 p = pairs.take(slice(k, k + max(1, self.b_local)))
-                tokens, _ = self._tokens_for(p.ref, p.cur, None)
+                tokens, _ = self._tokens_for(*self._against_anchor(p.ref, p.cur, None))
                 enc = self.trainable.head(tokens)
-                preds.append(pose_enc_to_q_t(enc.float(), self.compose)[1].double().cpu().numpy())
+                preds.append(self._camera_reading(enc)[1].double().cpu().numpy())
         t_true = camera_label(pairs.label, self.T_e_c_init)[:, :3, 3]
         s = fit_scale_only(np.concatenate(preds), t_true)
         if not s > 0:
@@ -369,8 +408,8 @@ class Trainer:
             self.val_tokens = [self._val_tokens(sel) for sel in self.val_batches]
 
     def _val_tokens(self, sel: slice) -> Tensor:
-        imgs = self.store.pairs(self.val_pairs.ref[sel], self.val_pairs.cur[sel])
-        return self._aggregate(imgs)[-1]
+        ref, cur, _ = self._against_anchor(self.val_pairs.ref[sel], self.val_pairs.cur[sel], None)
+        return self._aggregate(self.store.pairs(ref, cur))[-1]
 
     def validate(self) -> dict[str, float | None]:
         e_t_all, e_R_all = [], []
@@ -379,7 +418,7 @@ class Trainer:
             k = 0
             batches = self.val_tokens or (self._val_tokens(sel) for sel in self.val_batches)
             for last in batches:
-                n = last.shape[0]
+                n = last.shape[0] // (1 if self.anchor_index is None else 2)  # anchored: two sequences a pair
                 q, t = self._predict(self.trainable, [None] * (self.model.aggregator.depth - 1) + [last])
                 e_t, e_R = pose_errors(q, t, self.val_q[k : k + n], self.val_t[k : k + n])
                 e_t_all.append(e_t.cpu().numpy())
@@ -608,6 +647,7 @@ class Trainer:
             "augment": self.cfg.augment.model_dump(mode="json"),
             "estimator": self.estimator_info,
             "compose_with_reference": self.compose,
+            "anchored": None if self.anchor is None else self.anchor.name,  # the anchor the readings were against
             "input_hw": list(self.store.hw),
             "dataset": {"path": str(Path(self.dataset.path).resolve()), "n_images": len(self.dataset),
                         "reference_index": self.dataset.reference_index, "n_train": int(len(self.split.train)),

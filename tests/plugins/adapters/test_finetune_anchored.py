@@ -1,0 +1,86 @@
+"""Fine-tuning the anchored reading (estimator.anchored): the trainer scores T_C_A inv(T_R_A) as the loop uses it."""
+
+import numpy as np
+import pytest
+import yaml
+
+torch = pytest.importorskip("torch")
+
+from adapters_helpers import adapt_cli, finetune_config, read_head, write_dataset  # noqa: E402
+from vgmvs_adapters.finetune import FinetuneAdapter, read_artifact_meta  # noqa: E402
+from vgmvs_adapters.finetune_config import FinetuneConfig  # noqa: E402
+from vgmvs_adapters.pairs import dataset_frame, split_indices  # noqa: E402
+from vgmvs_vggt.anchor import Anchor, write_anchor  # noqa: E402
+from vgmvs_vggt.estimator import VggtOmegaEstimator  # noqa: E402
+from vgmvs_vggt.estimator_config import VggtOmegaConfig  # noqa: E402
+
+from vgmvs import se3  # noqa: E402
+from vgmvs.dataset import SceneDataset  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    root = tmp_path_factory.mktemp("ft_anchored")
+    data = write_dataset(root / "data", n=24, hw=(32, 32))
+    ds = SceneDataset(data)
+    rgb = np.random.default_rng(9).integers(0, 256, (32, 32, 3), dtype=np.uint8)
+    anchor = write_anchor(root / "anchors", Anchor(name="scene_a", rgb=rgb, K=np.asarray(ds.meta["K"]),
+                                                  input_hw=None))
+    return data, anchor
+
+
+def _config(tmp_path, name, anchor, **train):
+    path = finetune_config(tmp_path / f"{name}.yaml", **train)
+    cfg = yaml.safe_load(path.read_text())
+    cfg["estimator"].update(anchored=True, anchor=str(anchor))
+    path.write_text(yaml.safe_dump(cfg))
+    return path
+
+
+def _train(tmp_path, data, anchor, name="anchored", **train):
+    out = tmp_path / f"{name}.safetensors"
+    assert adapt_cli(["adapt", str(_config(tmp_path, name, anchor, **train)), "--dataset", str(data),
+                      "--out", str(out)]) == 0
+    return out
+
+
+def _estimator(anchor=None):
+    return VggtOmegaEstimator(VggtOmegaConfig(preset="vggt_omega_tiny", allow_random_weights=True, device="cpu",
+                                              anchored=anchor is not None, anchor=None if anchor is None
+                                              else str(anchor)))
+
+
+def test_the_anchored_estimator_reproduces_the_trainers_held_out_error(tmp_path, setup):
+    """The artifact records its anchor; an anchored estimator with it attached gives the trainer's held-out
+    error on the held-out images (so training scored the composed reading the loop uses)."""
+    data, anchor = setup
+    out = _train(tmp_path, data, anchor, epochs=2)
+    meta = read_artifact_meta(out)
+    assert meta["anchored"] == "scene_a" and meta["estimator"]["anchored"] is True
+    ad = FinetuneAdapter(FinetuneConfig(path=str(out)))
+    est = _estimator(anchor)
+    ad.attach(est)
+    ds = SceneDataset(data)
+    split = split_indices(len(ds), ds.reference_index, 0.25, 3, 0)
+    est.set_reference(dataset_frame(ds, ds.reference_index))
+    errs = []
+    for i in split.val:
+        r = ad.apply(est.estimate(dataset_frame(ds, int(i))))
+        T_e_e0 = ad.T_e_c @ r.T_c_c0 @ se3.inv(ad.T_e_c)
+        errs.append(np.linalg.norm(T_e_e0[:3, 3] - ds.label_T_ei_e0(int(i))[:3, 3]) * 1000)
+    assert np.mean(errs) == pytest.approx(meta["val"]["val_t_mm_mean"], abs=1e-3)
+    with pytest.raises(ValueError, match="anchored"):  # a head trained on composed readings, a plain estimator
+        FinetuneAdapter(FinetuneConfig(path=str(out))).attach(_estimator())
+
+
+def test_anchored_token_cache_gives_the_uncached_result(tmp_path, setup):
+    data, anchor = setup
+    a = _train(tmp_path, data, anchor, name="cached", augment={"enabled": False}, cache_tokens=True, epochs=2)
+    b = _train(tmp_path, data, anchor, name="uncached", augment={"enabled": False}, cache_tokens=False, epochs=2)
+    ha, hb = read_head(a), read_head(b)
+    for k in ha:
+        torch.testing.assert_close(ha[k], hb[k], atol=1e-5, rtol=0, msg=k)
+    plain = tmp_path / "plain.safetensors"
+    cfg = finetune_config(tmp_path / "plain.yaml", augment={"enabled": False}, epochs=2)
+    assert adapt_cli(["adapt", str(cfg), "--dataset", str(data), "--out", str(plain)]) == 0
+    assert any(not torch.equal(ha[k], v) for k, v in read_head(plain).items())  # anchoring changed the training
