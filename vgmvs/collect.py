@@ -38,6 +38,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from vgmvs import se3
+from vgmvs.collect_safety import CollectSafetyConfig
 from vgmvs.config import ComponentSection, ConfigError, _format_validation_error, apply_overrides, load_yaml
 
 __all__ = [
@@ -104,6 +105,8 @@ class CollectConfig(_Strict):
     spiral: SpiralConfig = SpiralConfig()
     capture: CaptureConfig = CaptureConfig()
     record: CollectRecordConfig = CollectRecordConfig()
+    # the sweep runs behind the safety layer; limits left null fit the planned spiral (vgmvs/collect_safety.py)
+    safety: CollectSafetyConfig = CollectSafetyConfig()
 
     def n_planned(self) -> int:
         """Frames of a complete dataset: the reference plus one per (thinned) camera period of the sweep."""
@@ -113,7 +116,7 @@ class CollectConfig(_Strict):
 
 # Fields that may change between an interrupted run and its resumption (they do not change the content).
 REPRODUCIBILITY_EXCLUDED = {"capture": {"max_frames", "progress", "max_path_error_mm", "max_path_error_deg"},
-                            "record": True}
+                            "record": True, "safety": True}
 
 
 def parse_collect_config(data: dict[str, Any], source: str = "<config>") -> CollectConfig:
@@ -597,6 +600,7 @@ class _Collector:
         self.wall_start = wall_start
         self.extra_meta = extra_meta
         self.path_error_max = (0.0, 0.0)  # (mm, deg): largest distance of a robot state from the planned path
+        self.limits = None  # the SafetyConfig the sweep ran behind (fitted to its spiral), once it started
 
     def _look_at(self, T_w_e0: np.ndarray) -> tuple[np.ndarray, str]:
         try:
@@ -620,6 +624,11 @@ class _Collector:
         look_at_w, look_at_source = self._look_at(T_w_e0)
         axis_w, axis_source = approach_axis(self.scene, T_w_e0, T_e_c, cfg.spiral.axis_w)
         spiral = ConicalSpiral(T_w_e0, T_e_c, look_at_w, axis_w, cfg.spiral)
+        from vgmvs.safety import SafeRobot
+
+        # from the reference on, every command, motion and frame is checked against the limits for this spiral
+        robot = SafeRobot(self.robot, cfg.safety.fit(spiral, cfg.capture), T_w_e0)
+        self.limits = robot.config
         reference = robot.capture()
         states = StateBuffer(hold_before=True)
         states.append(t_start, T_w_e0)

@@ -67,7 +67,8 @@ def _parse(data: dict[str, Any], source: str):
         raise ConfigError(format_validation_error(source, "safety", err)) from None
     scene = teach.scene if teach.scene is not None else {"type": "taught", "path": "<taught here>"}
     collect = parse_collect_config({"scene": scene, "robot": teach.robot, "spiral": teach.spiral,
-                                    "capture": teach.capture}, source)
+                                    "capture": teach.capture, "safety": {} if safety.dry_run else teach.safety},
+                                   source)
     return collect, safety, teach.scene is not None
 
 
@@ -77,7 +78,7 @@ def cmd_teach(args: argparse.Namespace) -> int:
     from vgmvs.config import COMPONENT_SECTIONS, ConfigError, apply_overrides, load_yaml
     from vgmvs.resources import find_config, resolve_config_paths
     from vgmvs.runner import build_world
-    from vgmvs.safety import SafeRobot, SafetyViolation
+    from vgmvs.safety import SafeRobot
     from vgmvs.taught import DATASET_DIR, TAUGHT_FILE, save_taught
     from vgmvs.types import RobotError
 
@@ -122,13 +123,8 @@ def cmd_teach(args: argparse.Namespace) -> int:
 
         taught_scene = TaughtScene(TaughtSceneConfig(path=str(out)))  # the world is already built: no world here
         taught_scene.build(robot)
-        guarded = SafeRobot(robot, safety, T_w_e)
-        try:
-            summary = collect_on(cfg, guarded, taught_scene, out / DATASET_DIR,
-                                 extra_meta={"taught": str(out / TAUGHT_FILE)})
-        except SafetyViolation as exc:
-            print(f"error: collect stopped: {exc.describe()}", file=sys.stderr)
-            return 1
+        # behind the safety section's limits, those it leaves unset fitted to the spiral (vgmvs/collect_safety.py)
+        summary = collect_on(cfg, robot, taught_scene, out / DATASET_DIR, extra_meta={"taught": str(out / TAUGHT_FILE)})
         print(f"{summary.status}: {summary.n_frames}/{summary.n_planned} frames in {summary.path}")
         if summary.status.startswith(("robot_error", "tracking_error")):
             print(f"error: {summary.status}", file=sys.stderr)
