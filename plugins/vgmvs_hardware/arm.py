@@ -17,6 +17,7 @@ from vgmvs import se3
 from vgmvs.interfaces import Camera, Robot
 from vgmvs.types import Frame, RobotError
 from vgmvs_hardware.config import HardwareArmConfig
+from vgmvs_hardware.pose_history import PoseHistory
 
 
 class WallClock:
@@ -45,6 +46,8 @@ class HardwareArm(Robot):
         self.camera: Camera = config.camera.build()
         self.camera.bind_clock(self.time)
         self.last_command_time: float | None = None  # robot clock at the latest command() (robot check)
+        # measured poses on the robot's clock, to pose each frame at its exposure (pose_history.py)
+        self.poses = PoseHistory(span_s=config.pose_history_s)
         self._connect()
         try:
             self.camera.start()
@@ -81,6 +84,7 @@ class HardwareArm(Robot):
         """Keep the motion going until the robot clock reads ``until`` (vendors that stream setpoints)."""
         while CLOCK.now() < until:
             self._check()
+            self._measure()
             CLOCK.sleep(min(self.poll_s, until - CLOCK.now()))
 
     def _halt(self) -> None:  # noqa: B027 - vendors override
@@ -95,7 +99,13 @@ class HardwareArm(Robot):
         return CLOCK.now()
 
     def ee_pose(self) -> np.ndarray:
-        return self._read_pose()
+        return self._measure()
+
+    def _measure(self) -> np.ndarray:
+        """Read the TCP pose and keep it in the history."""
+        T_w_e = self._read_pose()
+        self.poses.add(CLOCK.now(), T_w_e)
+        return T_w_e
 
     def command(self, T_w_e_goal: np.ndarray) -> None:
         T_w_e_goal = se3.check_pose(T_w_e_goal, "T_w_e_goal")
@@ -112,7 +122,9 @@ class HardwareArm(Robot):
 
     def capture(self) -> Frame:
         frame = self.camera.capture()
-        frame.T_w_e = self._read_pose()  # read right after the frame arrived (a few ms after exposure)
+        self._measure()  # the pose on arrival, a few ms after the exposure: the history's newest sample
+        # the pose at exposure, between the poses measured before and after it (the arm moved meanwhile)
+        frame.T_w_e = self.poses.pose_at(frame.timestamp if self.config.pose_at_exposure else CLOCK.now())
         return frame
 
     def reset(self, T_w_e: np.ndarray) -> None:
@@ -123,6 +135,8 @@ class HardwareArm(Robot):
             raise RobotError(f"reset ended {se3.translation_norm(T_e_goal) * 1000.0:.2f} mm from its goal "
                              f"(reset_tol_mm {self.config.reset_tol_mm})", reason="unreachable")
         self._deadline = None
+        self.poses.clear()  # the blocking move is not paced: its poses are not in the history
+        self._measure()
 
     def stop(self) -> None:
         """Stop moving now (the safety layer calls it on any fault)."""

@@ -68,6 +68,10 @@ class HardwareArmConfig(BaseModel):
     reset_speed: float = Field(0.05, gt=0, le=0.25)  # TCP speed of the blocking moves of reset() (m/s)
     reset_timeout_s: float = Field(60.0, gt=0)  # a reset move that takes longer is a robot error
     reset_tol_mm: float = Field(1.0, gt=0)  # a reset that ends farther than this from its goal is an error
+    # Frame.T_w_e is the TCP pose at the frame's exposure, interpolated in a history of measured poses this long
+    # (s); false: the pose read when the frame arrived (a few ms later; loop.command_from: capture uses it)
+    pose_at_exposure: bool = True
+    pose_history_s: float = Field(0.5, gt=0)
 
 
 class FrankaConfig(HardwareArmConfig):
