@@ -1,4 +1,4 @@
-# The oracle main job in the cable_insertion_contact contact scene with the force-guided task motion (issue 26)
+# The oracle in the cable_insertion_contact contact scene, then the force-guided task motion against the wrist F/T sensor
 #   vgmvs run cable_insertion_contact_oracle --out runs/cable_insertion_contact_fg    (docs/force_feedback.md; scene.task_mode=open_loop: the paper's push)
 scene:
   type: pybullet_scene

@@ -1,4 +1,4 @@
-# Main job until the learned estimator lands: the oracle estimator (simulator ground truth) in the real
+# The reference upper bound: the oracle estimator (simulator ground truth) in place of a learned one, in the
 # PyBullet cable-picking scene, PBVS, from a large perturbation (paper Sec. IV-C).
 #   vgmvs run configs/cable_picking_oracle.yaml --out runs/cable_picking_oracle
 scene:

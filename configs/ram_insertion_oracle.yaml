@@ -1,4 +1,4 @@
-# Main job until the learned estimator lands: the oracle estimator (simulator ground truth) in the real
+# The reference upper bound: the oracle estimator (simulator ground truth) in place of a learned one, in the
 # PyBullet RAM-insertion scene (Thor approximation), PBVS, from a large perturbation (paper Sec. IV-C).
 #   vgmvs run configs/ram_insertion_oracle.yaml --out runs/ram_insertion_oracle
 scene:
