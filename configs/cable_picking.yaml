@@ -16,6 +16,8 @@ estimator:
   checkpoint: models/vggt_omega_small_scenes_cables/model.safetensors  # the cable scenes' stand-in (models/vggt_omega_small_scenes_cables/MODEL_CARD.md)
   long_side: 160  # 240x320 camera -> 128x160 model input, as pre-trained
   threads: 1
+  anchored: true  # R and every image read against the model's anchor view, composed (docs/stand_in.md)
+  anchor: cable_picking  # models/.../anchors/cable_picking.json: the view the stand-in was trained against
 adapter:
   type: finetune
   path: artifacts/cable_picking/standin/finetune.safetensors  # artifacts.yaml: the command that makes it

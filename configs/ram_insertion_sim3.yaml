@@ -16,6 +16,8 @@ estimator:
   checkpoint: models/vggt_omega_small_scenes/model.safetensors  # the task-scene stand-in (models/vggt_omega_small_scenes/MODEL_CARD.md)
   long_side: 160  # 240x320 camera -> 128x160 model input, as pre-trained
   threads: 1
+  anchored: true  # R and every image read against the model's anchor view, composed (docs/stand_in.md)
+  anchor: ram_insertion  # models/.../anchors/ram_insertion.json: the view the stand-in was trained against
 adapter:
   type: sim3
   path: artifacts/ram_insertion/standin/sim3.json  # artifacts.yaml: the command that makes it

@@ -1,18 +1,21 @@
-"""VGM-VS on the arm, servoing to held-out references: one scene per reference, its spiral, its Sim(3), a bench.
+"""VGM-VS on the arm, servoing to held-out references: draw them, one scene per reference, its spiral, a bench.
 
-A held-out reference (``vgmvs pretrain scene-data`` with ``references:``, ``OUT/data/val_references/TASK``) is
-a target a user taught somewhere else in the task's scene. On the arm that is the same scene YAML with another
-``target`` (the TCP pose whose camera is the reference camera, by the robot's true mount) and ``look_at``, so
-every other part of the project (collect, adapt, bench) runs on it unchanged. This script writes, into OUT:
+A held-out reference is a target a user could teach somewhere else in the task's scene, drawn by the
+reference-set engine (``vgmvs_pretrain.references.sample_reference``: the target moved along and across the
+target object or onto another part, standoff 0.5-2x, any yaw about the approach axis, tilts up to 15 deg) with a
+seed no training run uses. On the arm it is the task's scene YAML with another ``target`` (the TCP pose whose
+camera, by the robot's true mount, is the reference camera) and ``look_at``, so collect, adapt and bench run on
+it unchanged. Draws the arm cannot stand at (a collision, out of reach) are redrawn. Into OUT it writes:
 
-* ``scenes/TASK_refK.yaml`` — the task's scene with the reference's target, relative to the same body;
-* ``collect/TASK_refK.yaml`` — the task's collect config on that scene (the spiral around the new target);
-* ``bench.yaml`` — a bench over those scenes: VGM-VS w/o FT (Sim(3) from ``OUT/sim3/TASK_refK.json``) and
-  VGM-VS fine-tuned (camera head and hand–eye fine-tuned on the reference's own spiral, ``OUT/ft/TASK_refK``):
-  both adapters use only what the robot records at the new reference, as the paper's method does;
-* ``commands.sh`` — the collect, adapt and bench commands, in order.
+* ``scenes/TASK_refK.yaml`` and ``collect/TASK_refK.yaml`` (the paper's spiral around the new target);
+* ``bench.yaml``: anchored VGM-VS against every held-out reference, four ways:
+  ``map_sim3`` / ``map_ft`` the scene map alone (the task's shipped Sim(3) or fine-tune, nothing recorded at the
+  reference: "VGM-VS w/o FT" and "VGM-VS"), ``ref_sim3`` / ``ref_ft`` adapted at the reference (a Sim(3) fit, or
+  the camera head and hand-eye fine-tuned on the anchored reading, on the reference's own spiral: the paper's
+  per-task step, item 2 of the scene-map issue);
+* ``commands.sh``: collect, adapt (timed: ``OUT/adapt_seconds.csv``) and bench, in order.
 
-    python scripts/heldout_bench.py RUN_DIR --weights MODEL --out OUT [--tasks ram_insertion ...] [--refs 0 1]
+    python scripts/heldout_bench.py --out OUT [--tasks ram_insertion ...] [--refs 8] [--adapt 0 1]
 """
 
 from __future__ import annotations
@@ -22,6 +25,11 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+
+MODELS = {"ram_insertion": "models/vggt_omega_small_scenes/model.safetensors",
+          "cable_picking": "models/vggt_omega_small_scenes_cables/model.safetensors",
+          "cable_insertion": "models/vggt_omega_small_scenes_cables/model.safetensors"}
+SEED = 33_033  # the held-out draw; the reference-set training data uses seeds 10 and 10 + 1_000_003
 
 
 def variant_scene(scene_yaml: Path, rig, T_w_c0: np.ndarray, look_at: np.ndarray, name: str) -> dict:
@@ -50,99 +58,129 @@ def reachable(run_config: Path, scene_path: Path) -> str | None:
     from vgmvs.runner import build_components
     from vgmvs.types import RobotError
 
-    cfg = load_run_config(run_config, [f"scene.path={scene_path}", "scene.name=null"])
+    cfg = load_run_config(run_config, [f"scene.path={scene_path}", "scene.name=null", "estimator.anchored=false"])
     parts = build_components(cfg)
     try:
-        parts.robot.reset(parts.scene.target_ee_pose())
+        T = parts.scene.target_ee_pose()
+        why = parts.robot.check_start(T, parts.scene.look_at_point())
+        if why:
+            return why
+        parts.robot.reset(T)
         parts.robot.capture()
     except RobotError as err:
         return str(err)
     finally:
-        parts.robot.close()
+        parts.close()
     return None
+
+
+def estimator_section(task: str) -> dict:
+    return {"type": "vggt_omega", "checkpoint": MODELS[task], "long_side": 160, "threads": 1, "anchored": True,
+            "anchor": task}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("run", help="stand-in run folder (its data/val_references/TASK/ref_*.npz)")
-    ap.add_argument("--weights", required=True, help="the model under test (.safetensors)")
     ap.add_argument("--out", required=True)
-    ap.add_argument("--tasks", nargs="+", default=["ram_insertion", "cable_picking", "cable_insertion"])
-    ap.add_argument("--refs", type=int, nargs="+", default=[0, 1], help="which held-out references of each task")
+    ap.add_argument("--tasks", nargs="+", default=list(MODELS))
+    ap.add_argument("--refs", type=int, default=8, help="held-out references per task")
+    ap.add_argument("--adapt", type=int, nargs="*", default=[0, 1],
+                    help="which references of each task get the per-reference adaptation (collect + adapt)")
     ap.add_argument("--trials", type=int, default=5)
     ap.add_argument("--finetune-config", default="configs/adapt/finetune_vggt_omega_small_standin.yaml",
                     help="the fine-tune recipe run on each reference's spiral")
     ap.add_argument("--thin", type=int, default=9, help="collect: keep every n-th frame of the 90 Hz spiral")
     args = ap.parse_args()
 
+    from vgmvs_pretrain.config import ReferenceSpread
+    from vgmvs_pretrain.references import approach_axis_w, other_parts, sample_reference
     from vgmvs_pretrain.scene_rig import TaskSceneRig
 
-    from vgmvs.config import load_run_config
     from vgmvs.resources import folder
 
-    out = Path(args.out)
+    out = Path(args.out).resolve()
     for sub in ("scenes", "collect", "sim3", "ft", "data"):
         (out / sub).mkdir(parents=True, exist_ok=True)
     configs = folder("configs")
-    bench_tasks, commands = {}, ["set -e"]
-    for task in args.tasks:
-        run_config = configs / f"{task}_sim3.yaml"
+    spread = ReferenceSpread()
+    bench_tasks: dict = {}
+    commands = ["set -e", f'echo "reference,step,seconds" > {out}/adapt_seconds.csv']
+    for t_index, task in enumerate(args.tasks):
+        run_config = configs / f"{task}.yaml"
         rig = TaskSceneRig(str(run_config))
         try:
             scene_yaml = folder("scenes") / f"{task}.yaml"
-            for k in args.refs:
-                with np.load(Path(args.run) / "data" / "val_references" / task / f"ref_{k:06d}.npz") as z:
-                    T_w_c0, look_at, kind = z["T_w_c0"], z["look_at"], str(z["kind"])
+            parts = other_parts(rig.scene, rig.look_at, spread.other_part_max_m)
+            axis_w = approach_axis_w(rig)
+            rng = np.random.default_rng([SEED, t_index])
+            k, draws = 0, 0
+            while k < args.refs and draws < 20 * args.refs:
+                draws += 1
+                ref = sample_reference(rig.T_w_c0, rig.T_e_c, rig.look_at, axis_w, parts, spread, rng)
                 name = f"{task}_ref{k}"
                 scene_path = out / "scenes" / f"{name}.yaml"
-                scene_path.write_text(f"# held-out reference {k} of {task} ({kind}), scripts/heldout_bench.py\n"
-                                      + yaml.safe_dump(variant_scene(scene_yaml, rig, T_w_c0, look_at, name),
+                scene_path.write_text(f"# held-out reference {k} of {task} ({ref.kind}), scripts/heldout_bench.py\n"
+                                      + yaml.safe_dump(variant_scene(scene_yaml, rig, ref.T_w_c0, ref.look_at, name),
                                                        sort_keys=False))
                 problem = reachable(run_config, scene_path)
-                if problem:  # the free-camera data may hold targets no arm can take (a held part in the board)
-                    print(f"{name} ({kind}): skipped, the arm cannot be at its target: {problem}")
+                if problem:
+                    print(f"{name} ({ref.kind}): redrawn, the arm cannot be at its target: {problem}")
                     continue
-                collect = yaml.safe_load((configs / "collect" / f"{task}.yaml").read_text())
-                collect["scene"] = {"type": "pybullet_scene", "path": str(scene_path.resolve())}
-                collect.setdefault("capture", {})["thin"] = args.thin
-                (out / "collect" / f"{name}.yaml").write_text(yaml.safe_dump(collect, sort_keys=False))
-                cfg = load_run_config(run_config)
-                print(f"{name} ({kind}): ok")
-                bench_tasks[name] = {"label": f"{task} held-out ref {k} ({kind})",
-                                     "scene": {"type": "pybullet_scene", "path": str(scene_path.resolve())},
-                                     "robot": cfg.robot.model_dump(mode="json", exclude_unset=True),
-                                     "settings": ["small", "large"], "methods": ["vgmvs_sim3", "vgmvs_ft"]}
-                data = out / "data" / name
-                commands += [f"vgmvs collect {out / 'collect' / (name + '.yaml')} --out {data}",
-                             f"vgmvs adapt configs/adapt/sim3_vggt_omega_small.yaml --dataset {data} "
-                             f"--set estimator.checkpoint={Path(args.weights).resolve()} "
-                             f"--out {out / 'sim3' / (name + '.json')}",
-                             f"vgmvs adapt {args.finetune_config} --dataset {data} "
-                             f"--set estimator.checkpoint={Path(args.weights).resolve()} "
-                             f"--out {out / 'ft' / (name + '.safetensors')}"]
+                print(f"{name} ({ref.kind}): ok")
+                methods = ["map_sim3", "map_ft"] + (["ref_sim3", "ref_ft"] if k in args.adapt else [])
+                bench_tasks[name] = {
+                    "label": f"{task} held-out ref {k} ({ref.kind})",
+                    "scene": {"type": "pybullet_scene", "path": str(scene_path)},
+                    "robot": yaml.safe_load(run_config.read_text())["robot"],
+                    "settings": ["small", "large"], "methods": methods,
+                    "overrides": {m: {"estimator": estimator_section(task)} for m in methods}
+                    | {"map_sim3": {"estimator": estimator_section(task),
+                                    "adapter": {"type": "sim3", "path": f"artifacts/{task}/standin/sim3.json"}},
+                       "map_ft": {"estimator": estimator_section(task),
+                                  "adapter": {"type": "finetune",
+                                              "path": f"artifacts/{task}/standin/finetune.safetensors"}}}}
+                if k in args.adapt:
+                    collect = yaml.safe_load((configs / "collect" / f"{task}.yaml").read_text())
+                    collect["scene"] = {"type": "pybullet_scene", "path": str(scene_path)}
+                    collect.setdefault("capture", {})["thin"] = args.thin
+                    (out / "collect" / f"{name}.yaml").write_text(yaml.safe_dump(collect, sort_keys=False))
+                    data = out / "data" / name
+                    est = [f"--set estimator.checkpoint={MODELS[task]}", "--set estimator.anchored=true",
+                           f"--set estimator.anchor={task}"]
+                    for step, cmd in (
+                            ("collect", f"vgmvs collect {out / 'collect' / (name + '.yaml')} --out {data}"),
+                            ("sim3", f"vgmvs adapt configs/adapt/sim3_vggt_omega_small.yaml --dataset {data} "
+                                     f"{' '.join(est)} --out {out / 'sim3' / (name + '.json')}"),
+                            ("finetune", f"vgmvs adapt {args.finetune_config} --dataset {data} {' '.join(est)} "
+                                         f"--out {out / 'ft' / (name + '.safetensors')}")):
+                        commands += [f"s=$(date +%s.%N); {cmd}",
+                                     f'echo "{name},{step},$(echo "$(date +%s.%N) - $s" | bc)" >> '
+                                     f"{out}/adapt_seconds.csv"]
+                k += 1
         finally:
             rig.close()
-    estimator = {"type": "vggt_omega", "checkpoint": str(Path(args.weights).resolve()), "long_side": 160,
-                 "threads": 1}
-    bench = {"name": "VGM-VS servoing to held-out references", "seed": 24,
-             "loop": {"rate_hz": 30, "tau_t_mm": 0.3, "tau_R_deg": 0.3, "timeout_s": 60, "settle_s": 0.2},
+    estimator = {"type": "vggt_omega", "checkpoint": MODELS["ram_insertion"], "long_side": 160, "threads": 1,
+                 "anchored": True}
+    bench = {"name": "Anchored VGM-VS servoing to held-out references", "seed": 33,
+             "loop": {"rate_hz": 30, "tau_t_mm": 0.3, "tau_R_deg": 0.3, "timeout_s": 20, "settle_s": 0.2},
              "settings": {"small": {"label": "Small", "eval_type": "Held-out reference", "perturbation": "small",
                                     "trials": args.trials},
                           "large": {"label": "Large", "eval_type": "Held-out reference", "perturbation": "large",
                                     "trials": args.trials}},
-             "methods": {"vgmvs_sim3": {"label": "VGM-VS w/o FT", "weights": str(args.weights),
-                                        "estimator": estimator,
-                                        "adapter": {"type": "sim3",
-                                                    "path": str((out / "sim3").resolve()) + "/{task}.json"},
-                                        "controller": {"type": "pbvs"}},
-                         "vgmvs_ft": {"label": "VGM-VS (fine-tuned)", "weights": str(args.weights),
-                                      "estimator": estimator,
-                                      "adapter": {"type": "finetune",
-                                                  "path": str((out / "ft").resolve()) + "/{task}.safetensors"},
-                                      "controller": {"type": "pbvs"}}},
+             "methods": {
+                 "map_sim3": {"label": "VGM-VS w/o FT, map alone", "weights": "the scene's stand-in",
+                              "estimator": estimator, "adapter": {"type": "sim3"}},
+                 "map_ft": {"label": "VGM-VS, map alone", "weights": "the scene's stand-in",
+                            "estimator": estimator, "adapter": {"type": "finetune"}},
+                 "ref_sim3": {"label": "VGM-VS w/o FT, Sim(3) at the reference", "weights": "the scene's stand-in",
+                              "estimator": estimator,
+                              "adapter": {"type": "sim3", "path": str(out / "sim3") + "/{task}.json"}},
+                 "ref_ft": {"label": "VGM-VS, fine-tuned at the reference", "weights": "the scene's stand-in",
+                            "estimator": estimator,
+                            "adapter": {"type": "finetune", "path": str(out / "ft") + "/{task}.safetensors"}}},
              "tasks": bench_tasks}
     (out / "bench.yaml").write_text(yaml.safe_dump(bench, sort_keys=False))
-    commands.append(f"vgmvs bench {out / 'bench.yaml'} --workers 2 --out {out / 'bench'}")
+    commands.append(f"vgmvs bench {out / 'bench.yaml'} --workers 2 --out {out / 'bench'} --resume")
     (out / "commands.sh").write_text("\n".join(commands) + "\n")
     print(f"wrote {len(bench_tasks)} held-out scenes; run: bash {out / 'commands.sh'}")
 

@@ -65,6 +65,8 @@ methods:  # the same settings as the per-scene run configs (configs/<task>_<meth
       checkpoint: models/vggt_omega_small_scenes/model.safetensors  # vgmvs pretrain (see its MODEL_CARD.md)
       long_side: 160  # 240x320 camera -> 128x160 model input, as pre-trained
       threads: 1
+      anchored: true  # read against the model's anchor view of the task (docs/stand_in.md)
+      anchor: "{task}"
     adapter: {type: sim3, path: "artifacts/{task}/standin/sim3.json"}
     controller: {type: pbvs}
   vgmvs_ft:

@@ -32,6 +32,8 @@ methods:
       checkpoint: models/vggt_omega_small_scenes/model.safetensors
       long_side: 160
       threads: 1
+      anchored: true  # read against the model's anchor view of the task (docs/stand_in.md)
+      anchor: "{task}"
     adapter:
       type: sim3
       path: artifacts/{task}/standin/sim3.json
