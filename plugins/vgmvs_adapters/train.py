@@ -343,40 +343,50 @@ class Trainer:
             params[0::2] = [1.0, 1.0, 1.0, 1.0, 0.0]  # identity parameters for the reference
         return aug.apply(flat, params).reshape(imgs.shape)
 
-    def _against_anchor(self, ref: np.ndarray, cur: np.ndarray, aug_params: np.ndarray | None
-                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """The sequences a pair batch is read as: (R, C) itself, or anchored (A, C) for every pair, then (A, R)
-        (``_camera_reading`` composes the two halves). The anchor is never augmented."""
+    def _against_anchor(self, ref: np.ndarray, cur: np.ndarray, aug_params: np.ndarray | None, dedupe: bool = False
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """The sequences a pair batch is read as, and ``rows``: anchored, (A, C) for every pair, then (A, R)
+        (``_camera_reading`` composes the two halves; the anchor is never augmented); ``rows[j]`` is the
+        sequence that reading j of [C..., R...] comes from. ``dedupe`` reads each image once (without
+        augmentation): the pairs of a batch mostly share their reference. Not anchored: (R, C), rows None."""
         if self.anchor_index is None:
-            return ref, cur, aug_params
-        first = np.full(2 * len(cur), self.anchor_index)
+            return ref, cur, aug_params, None
         second = np.concatenate([cur, ref])
+        rows = np.arange(len(second))
+        if dedupe and aug_params is None:
+            second, rows = np.unique(second, return_inverse=True)
+        first = np.full(len(second), self.anchor_index)
         if aug_params is None:
-            return first, second, None
-        identity = np.broadcast_to(np.array([1.0, 1.0, 1.0, 1.0, 0.0]), (2 * len(cur), aug_params.shape[-1]))
-        return first, second, np.stack([identity, np.concatenate([aug_params[:, 1], aug_params[:, 0]])], axis=1)
+            return first, second, None, rows
+        identity = np.broadcast_to(np.array([1.0, 1.0, 1.0, 1.0, 0.0]), (len(second), aug_params.shape[-1]))
+        return first, second, np.stack([identity, np.concatenate([aug_params[:, 1], aug_params[:, 0]])], 1), rows
 
-    def _camera_reading(self, enc: Tensor) -> tuple[Tensor, Tensor]:
+    def _camera_reading(self, enc: Tensor, rows: np.ndarray | None = None) -> tuple[Tensor, Tensor]:
         """(q, t) of each pair's T_c_c0 from the head's encodings: anchored, T_C_A inv(T_R_A) of the halves."""
         q, t = pose_enc_to_q_t(enc.float(), self.compose)
         if self.anchor_index is None:
             return q, t
+        if rows is not None:
+            index = torch.as_tensor(rows, device=q.device)
+            q, t = q[index], t[index]
         b = q.shape[0] // 2
         return compose_inverse(q[:b], t[:b], q[b:], t[b:])
 
-    def _step_inputs(self, ref: np.ndarray, cur: np.ndarray, aug_params: np.ndarray | None) -> tuple[Any, float]:
-        """What ``Trainable`` reads in a training step: images when it trains the aggregator, else tokens."""
-        ref, cur, aug_params = self._against_anchor(ref, cur, aug_params)
+    def _step_inputs(self, ref: np.ndarray, cur: np.ndarray, aug_params: np.ndarray | None
+                     ) -> tuple[Any, float, np.ndarray | None]:
+        """What ``Trainable`` reads in a training step: images when it trains the aggregator, else tokens; and
+        the rows of ``_against_anchor``."""
+        ref, cur, aug_params, rows = self._against_anchor(ref, cur, aug_params, dedupe=True)
         if not self.train_aggregator:
-            return self._tokens_for(ref, cur, aug_params)
+            return (*self._tokens_for(ref, cur, aug_params), rows)
         t0 = time.perf_counter()
         imgs = self._images(ref, cur, aug_params)
         self._sync()
-        return imgs, time.perf_counter() - t0
+        return imgs, time.perf_counter() - t0, rows
 
-    def _predict(self, module: nn.Module, tokens: list) -> tuple[Tensor, Tensor]:
+    def _predict(self, module: nn.Module, tokens: list, rows: np.ndarray | None = None) -> tuple[Tensor, Tensor]:
         enc, q_ec, t_ec, scale = module(tokens)
-        q_cc0, t_cc0 = self._camera_reading(enc)
+        q_cc0, t_cc0 = self._camera_reading(enc, rows)
         return camera_to_ee(q_cc0, scale * t_cc0, q_ec, t_ec)
 
     def _fit_translation_scale(self) -> float:
@@ -387,7 +397,7 @@ class Trainer:
         with torch.no_grad():
             for k in range(0, len(pairs), max(1, self.b_local)):
                 p = pairs.take(slice(k, k + max(1, self.b_local)))
-                tokens, _ = self._tokens_for(*self._against_anchor(p.ref, p.cur, None))
+                tokens, _ = self._tokens_for(*self._against_anchor(p.ref, p.cur, None)[:3])
                 enc = self.trainable.head(tokens)
                 preds.append(self._camera_reading(enc)[1].double().cpu().numpy())
         t_true = camera_label(pairs.label, self.T_e_c_init)[:, :3, 3]
@@ -408,7 +418,7 @@ class Trainer:
             self.val_tokens = [self._val_tokens(sel) for sel in self.val_batches]
 
     def _val_tokens(self, sel: slice) -> Tensor:
-        ref, cur, _ = self._against_anchor(self.val_pairs.ref[sel], self.val_pairs.cur[sel], None)
+        ref, cur, _, _ = self._against_anchor(self.val_pairs.ref[sel], self.val_pairs.cur[sel], None)
         return self._aggregate(self.store.pairs(ref, cur))[-1]
 
     def validate(self) -> dict[str, float | None]:
@@ -561,10 +571,10 @@ class Trainer:
                 sel = slice(lo, lo + self.b_local)
                 p = pairs.take(sel)
                 t0 = time.perf_counter()
-                tokens, t_data = self._step_inputs(p.ref, p.cur, None if params is None else params[sel])
+                tokens, t_data, rows = self._step_inputs(p.ref, p.cur, None if params is None else params[sel])
                 self._sync()
                 t1 = time.perf_counter()
-                q_e, t_e = self._predict(self.ddp, tokens)
+                q_e, t_e = self._predict(self.ddp, tokens, rows)
                 if tc.loss == "relative":
                     loss, L_t, L_R = relative_pose_loss(q_e, t_e, q_lab[sel], t_lab[sel], lambda_t=tc.lambda_t,
                                                         lambda_R=tc.lambda_R, eps_t=tc.relative_eps_mm / 1000.0,

@@ -50,11 +50,14 @@ def _estimator(anchor=None):
                                               else str(anchor)))
 
 
-def test_the_anchored_estimator_reproduces_the_trainers_held_out_error(tmp_path, setup):
+@pytest.mark.parametrize("trainable", ["head", "model"])
+def test_the_anchored_estimator_reproduces_the_trainers_held_out_error(tmp_path, setup, trainable):
     """The artifact records its anchor; an anchored estimator with it attached gives the trainer's held-out
-    error on the held-out images (so training scored the composed reading the loop uses)."""
+    error on the held-out images (so training scored the composed reading the loop uses), with the head
+    trained alone and with the aggregator (each image of a batch read once against the anchor)."""
     data, anchor = setup
-    out = _train(tmp_path, data, anchor, epochs=2)
+    out = _train(tmp_path, data, anchor, epochs=2, trainable=trainable,
+                 **({"lr_model": 1e-3} if trainable == "model" else {}))
     meta = read_artifact_meta(out)
     assert meta["anchored"] == "scene_a" and meta["estimator"]["anchored"] is True
     ad = FinetuneAdapter(FinetuneConfig(path=str(out)))
@@ -84,3 +87,24 @@ def test_anchored_token_cache_gives_the_uncached_result(tmp_path, setup):
     cfg = finetune_config(tmp_path / "plain.yaml", augment={"enabled": False}, epochs=2)
     assert adapt_cli(["adapt", str(cfg), "--dataset", str(data), "--out", str(plain)]) == 0
     assert any(not torch.equal(ha[k], v) for k, v in read_head(plain).items())  # anchoring changed the training
+
+
+def test_a_batch_reads_each_image_once_against_the_anchor():
+    """dedupe: every reading of [C..., R...] maps to the sequence (A, that image); with augmentation each
+    pair keeps its own sequences."""
+    from types import SimpleNamespace
+
+    from vgmvs_adapters.train import Trainer
+
+    me = SimpleNamespace(anchor_index=9)
+    ref, cur = np.array([0, 0, 0, 4]), np.array([3, 5, 3, 0])
+    first, second, aug, rows = Trainer._against_anchor(me, ref, cur, None, dedupe=True)
+    assert len(second) == 4 and set(first) == {9}  # images 0, 3, 4, 5
+    np.testing.assert_array_equal(second[rows], np.concatenate([cur, ref]))
+    params = np.random.default_rng(0).uniform(size=(4, 2, 5))
+    first, second, aug, rows = Trainer._against_anchor(me, ref, cur, params, dedupe=True)
+    np.testing.assert_array_equal(second[rows], np.concatenate([cur, ref]))
+    assert len(second) == 8 and aug.shape == (8, 2, 5)
+    np.testing.assert_array_equal(aug[:4, 1], params[:, 1])  # the current image's own parameters
+    np.testing.assert_array_equal(aug[4:, 1], params[:, 0])  # the reference's
+    np.testing.assert_array_equal(aug[:, 0], np.tile([1.0, 1.0, 1.0, 1.0, 0.0], (8, 1)))  # A: none
