@@ -77,7 +77,7 @@ class CellFranky:
             self.arm.command(goal)  # the arm's own Cartesian limiter paces the motion
         except RobotError as exc:  # an unreachable goal: libfranka would refuse the motion
             self.has_errors = True
-            raise self._franky.ControlException(f"libfranka: {exc}") from None
+            raise self._franky.ControlException(str(exc)) from None
         self._goal = goal
         if not asynchronous:
             self.join_motion()
@@ -188,18 +188,42 @@ class Cell:
         self.camera = CellCamera(self, fps, latency_s)
 
     @contextlib.contextmanager
-    def install(self, monkeypatch: Any) -> Iterator[Cell]:
-        """Route franky.Robot, the realsense device search, its syncer and its epoch clock to this cell."""
+    def install(self) -> Iterator[Cell]:
+        """Route franky.Robot, the realsense device search, its syncer and its epoch clock to this cell (undone
+        on exit)."""
+        from unittest import mock
+
         import franky
         import pyrealsense2 as rs
         from vgmvs_hardware import arm as hw_arm
         from vgmvs_hardware import realsense
 
         CellFranky.cell = self
-        monkeypatch.setattr(franky, "Robot", CellFranky)
-        monkeypatch.setattr(hw_arm, "CLOCK", self.clock)
-        monkeypatch.setattr(realsense, "find_device", lambda rs_, serial: self.camera.device)
-        monkeypatch.setattr(rs, "syncer", self.camera.syncer_class())
         epoch = types.SimpleNamespace(time=lambda: EPOCH0 + self.clock.now(), monotonic=self.clock.now)
-        monkeypatch.setattr(realsense, "time", epoch)
-        yield self
+        with contextlib.ExitStack() as stack:
+            for owner, name, value in [(franky, "Robot", CellFranky), (hw_arm, "CLOCK", self.clock),
+                                       (realsense, "find_device", lambda rs_, serial: self.camera.device),
+                                       (rs, "syncer", self.camera.syncer_class()), (realsense, "time", epoch)]:
+                stack.enter_context(mock.patch.object(owner, name, value))
+            yield self
+
+    def place_board(self, centre_w: np.ndarray, yaw_deg: float = 0.0) -> None:
+        """Lay the bundled ChArUco board (scenes/charuco_board.*) flat on the table at ``centre_w``, its columns
+        along world x turned by ``yaw_deg``."""
+        import pybullet as p
+
+        from vgmvs.resources import folder
+
+        scenes, cid = folder("scenes"), self.arm.client
+        vis = p.createVisualShape(p.GEOM_MESH, fileName=str(scenes / "charuco_board.obj"), rgbaColor=[1, 1, 1, 1],
+                                  physicsClientId=cid)
+        quat = p.getQuaternionFromEuler([0.0, 0.0, math.radians(yaw_deg)])
+        self.board = p.createMultiBody(0.0, -1, vis, list(map(float, centre_w)), quat, physicsClientId=cid)
+        tex = p.loadTexture(str(scenes / "charuco_board.png"), physicsClientId=cid)
+        p.changeVisualShape(self.board, -1, textureUniqueId=tex, physicsClientId=cid)
+
+    def remove_board(self) -> None:
+        import pybullet as p
+
+        p.removeBody(self.board, physicsClientId=self.arm.client)
+        self.board = None

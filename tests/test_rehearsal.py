@@ -1,6 +1,7 @@
-"""The real-robot sequence rehearsed on a simulated cell (scripts/rehearsal_cell.py): the franka plugin drives a
-PyBullet Thor arm in the RAM-insertion scene through a fake of franky.Robot, and the realsense plugin reads the
-arm's renders through librealsense's software device, 480x640 at 30 Hz with global-time stamps."""
+"""The real-robot sequence rehearsed on a simulated cell (scripts/rehearsal.py, scripts/rehearsal_cell.py): the
+franka plugin drives a PyBullet Thor arm in the RAM-insertion scene through a fake of franky.Robot, and the
+realsense plugin reads the arm's renders through librealsense's software device, 480x640 at 30 Hz with
+global-time stamps. The six documented steps, each reading the previous step's files."""
 
 from __future__ import annotations
 
@@ -18,85 +19,40 @@ pytest.importorskip("pybullet")
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "scripts"))
-from rehearsal_cell import Cell  # noqa: E402
+import rehearsal  # noqa: E402
 
 LATENCY_S = 0.012
 
 
-@pytest.fixture
-def cell(monkeypatch):
-    from vgmvs_pybullet.config import PybulletSceneConfig, ThorConfig
-    from vgmvs_pybullet.scene import PybulletScene
-    from vgmvs_pybullet.thor import ThorRobot
-
-    # the robot of configs/ram_insertion_sim3.yaml at the D405's 480x640 (its mount off the nominal one)
-    arm = ThorRobot(ThorConfig(camera={"height": 480, "width": 640, "depth": False}, physics_hz=500,
-                               gripper_opening=0.004, mount_error_mm=[2.0, -1.0, 1.5],
-                               mount_error_deg=[0.5, -0.3, 0.4]))
-    scene = PybulletScene(PybulletSceneConfig(name="ram_insertion"))
-    scene.build(arm)
-    arm.reset(scene.target_ee_pose())  # where the user jogged the arm
-    c = Cell(arm, scene, fps=30, latency_s=LATENCY_S)
-    with c.install(monkeypatch):
-        yield c
-    arm.close()
-
-
-def _config(tmp_path, cell, **extra) -> Path:
-    from vgmvs import se3
-
-    p, q = se3.to_pos_quat_xyzw(cell.arm.T_e_c)
-    doc = {"robot": {"type": "franka", "host": "127.0.0.1", "realtime": False,
-                     "mount": {"position": p.tolist(), "quat_xyzw": q.tolist()},
-                     "camera": {"type": "realsense", "image_hw": [480, 640], "fps": 30, "settle_frames": 0}},
-           **extra}
-    path = tmp_path / "cell.yaml"
-    path.write_text(yaml.safe_dump(doc))
-    return path
-
-
-STANDIN = str(ROOT / "models/vggt_omega_small_scenes/model.safetensors")
-ESTIMATOR = {"type": "vggt_omega", "checkpoint": STANDIN, "long_side": 160, "threads": 1}
-
-
-def test_the_sequence_on_the_cell(tmp_path, cell, capsys):
-    """robot check -> teach --collect -> adapt (sim3) -> run --dry-run -> run, each reading the last one's files.
-    Not rehearsed here: calibrate hand-eye (the RAM scene has no ChArUco board; the run uses the nominal mount)."""
-    from vgmvs import se3
-    from vgmvs.cli import main
-    from vgmvs.dataset import SceneDataset
-
-    taught = tmp_path / "taught"
-    teach = _config(tmp_path, cell, spiral={"r_max_mm": 40, "length_mm": 80, "turns": 2, "duration_s": 3.0,
-                                           "camera_fps": 10, "seed": 0},
-                    capture={"control_hz": 100, "progress": False})
+def test_the_six_steps_on_one_cell(tmp_path, capsys):
+    """robot check -> calibrate hand-eye -> teach --collect -> adapt (sim3) -> run --dry-run -> run."""
+    s = rehearsal.rehearse(tmp_path, poses=7, latency_s=LATENCY_S)
+    out = capsys.readouterr().out
     # 1. the connection, the camera's rate and its latency on the robot's clock
-    assert main(["robot", "check", str(teach), "--frames", "5", "--json"]) == 0
-    report = json.loads(capsys.readouterr().out)
-    assert report["camera_rate_hz"] == pytest.approx(30.0, rel=1e-3)
-    assert report["exposure_to_frame_ms"]["median"] == pytest.approx(LATENCY_S * 1000.0, abs=0.01)
-    assert report["camera"]["mode"] == "480x640@30 rgb8"
-    # 3. the target where the arm stands (jogged there), then the spiral around it
-    assert main(["teach", str(teach), "--out", str(taught), "--now", "--collect"]) == 0
-    assert "complete: 31/31 frames" in capsys.readouterr().out
-    assert len(SceneDataset(taught / "dataset")) == 31
-    # 4. the metric scale from that dataset
-    adapt = tmp_path / "adapt.yaml"
-    adapt.write_text(yaml.safe_dump({"estimator": ESTIMATOR, "adapter": {"type": "sim3", "val_fraction": 0.0}}))
-    assert main(["adapt", str(adapt), "--dataset", str(taught / "dataset"), "--out", str(taught / "sim3.json")]) == 0
-    capsys.readouterr()
-    run = _config(tmp_path, cell, scene={"type": "taught", "path": str(taught)}, estimator=ESTIMATOR,
-                  adapter={"type": "sim3", "path": str(taught / "sim3.json")}, controller={"type": "pbvs"},
-                  loop={"rate_hz": 30, "timeout_s": 10}, trial={"perturbation": "small", "seed": 0},
-                  record={"plot": False})
+    check = s["robot_check"]
+    assert check["camera_rate_hz"] == pytest.approx(30.0, rel=1e-3)
+    assert check["exposure_to_frame_ms"]["median"] == pytest.approx(LATENCY_S * 1000.0, abs=0.01)
+    assert check["camera"]["mode"] == "480x640@30 rgb8"
+    # 2. the hand-eye file brings the mount within a fraction of the bracket's error of the simulated camera
+    nominal_mm, nominal_deg = s["hand_eye"]["nominal_vs_true_mm_deg"]
+    cal_mm, cal_deg = s["hand_eye"]["calibrated_vs_true_mm_deg"]
+    assert nominal_mm > 2.5 and cal_mm < 0.8 and cal_deg < 0.3, s["hand_eye"]
+    # 3. the teach and the run read that file as their mount
+    for name in ("teach.yaml", "run.yaml"):
+        assert yaml.safe_load((tmp_path / name).read_text())["robot"]["mount"] == str(tmp_path / "hand_eye.yaml")
+    taught = yaml.safe_load((tmp_path / "taught" / "taught.yaml").read_text())
+    T_e_c_cal = yaml.safe_load((tmp_path / "hand_eye.yaml").read_text())["T_e_c"]
+    assert taught["T_e_c"]["position"] == pytest.approx([row[3] for row in T_e_c_cal[:3]], abs=1e-8)
+    assert s["dataset_frames"] == 31
+    # 4. the Sim(3) fitted on that spiral is the run's adapter
+    assert (tmp_path / "taught" / "sim3.json").is_file()
     # 5. a dry run: live images, commands printed, the arm does not move (a real arm is not reset either)
-    T_before = cell.arm.ee_pose()
-    assert main(["run", str(run), "--dry-run", "--set", "loop.timeout_s=0.3", "--out", str(tmp_path / "dry")]) == 0
-    dry = capsys.readouterr().out
-    assert "the arm stays where it is" in dry and re.search(r"dry run: \d+ commands not sent, .* ended by timeout", dry)
-    assert se3.translation_norm(se3.inv(T_before) @ cell.arm.ee_pose()) < 1e-5
+    assert "the arm stays where it is" in out and re.search(r"dry run: \d+ commands not sent, .* ended by timeout", out)
+    assert s["dry_run_moved_mm"] < 1e-2
     # 6. the run: to a start near the taught target, then VGM-VS back to it
-    assert main(["run", str(run), "--out", str(tmp_path / "run")]) == 0
-    result = json.loads((tmp_path / "run" / "result.json").read_text())
-    assert result["reason"] == "converged" and result["start_e_t_mm"] > 5.0
-    assert result["e_t_mm"] < 1.0 and result["e_R_deg"] < 0.5, (result["e_t_mm"], result["e_R_deg"])
+    run = s["run"]
+    assert run["reason"] == "converged" and run["start_e_t_mm"] > 5.0
+    assert run["e_t_mm"] < 1.0 and run["e_R_deg"] < 0.5, run
+    t_mm, r_deg = s["final_vs_taught_mm_deg"]
+    assert t_mm < 1.0 and r_deg < 0.5
+    assert json.loads((tmp_path / "summary.json").read_text())["run"] == run
