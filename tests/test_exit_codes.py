@@ -110,3 +110,83 @@ def test_bench_takes_set_and_no_parser_takes_abbreviations(capsys):
     assert exit_.value.code == 2
     with pytest.raises(SystemExit):
         main(["run", ORACLE, "--dry"])  # not --dry-run
+
+
+# ----- vgmvs collect and vgmvs teach --collect: the same codes (vgmvs.exit_codes.collect_exit_code) -----
+
+SWEEP = {"scene": {"type": "kinematic_scene"},
+         "robot": {"type": "kinematic", "max_linear_speed": 2.0, "max_angular_speed": 5.0, "image_hw": [12, 16]},
+         "spiral": {"r_max_mm": 20, "length_mm": 60, "turns": 2, "duration_s": 1.0, "camera_fps": 20, "seed": 7},
+         "capture": {"control_hz": 240, "progress": False}}
+
+
+def _sweep_config(tmp_path, **sections) -> str:
+    import yaml
+
+    path = tmp_path / "sweep.yaml"
+    path.write_text(yaml.safe_dump({**SWEEP, **sections}))
+    return str(path)
+
+
+def test_collect_exits_0_when_recorded_or_stopped_at_max_frames(tmp_path, capsys):
+    config = _sweep_config(tmp_path)
+    assert main(["collect", config, "--out", str(tmp_path / "a")]) == DONE
+    assert "complete: 21/21 frames" in capsys.readouterr().out
+    assert main(["collect", config, "--out", str(tmp_path / "b"), "--set", "capture.max_frames=5"]) == DONE
+    assert "stopped at capture.max_frames=5" in capsys.readouterr().out
+
+
+def test_collect_and_teach_collect_exit_4_on_a_safety_stop(tmp_path, capsys):
+    config = _sweep_config(tmp_path, safety={"max_distance_m": 0.01})
+    assert main(["collect", config, "--out", str(tmp_path / "ds")]) == FAULT
+    err = capsys.readouterr().err
+    assert "error: robot_error: safety: command is 0.0" in err and "Traceback" not in err
+    assert json.loads((tmp_path / "ds" / "meta.json").read_text())["status"].startswith("robot_error: safety")
+    assert main(["teach", config, "--out", str(tmp_path / "taught"), "--now", "--collect"]) == FAULT
+    assert "error: robot_error: safety: command is 0.0" in capsys.readouterr().err
+    assert (tmp_path / "taught" / "taught.yaml").is_file()  # the target was taught before the sweep stopped
+
+
+def test_collect_and_teach_exit_4_on_a_component_exception_without_a_traceback(tmp_path, monkeypatch, capsys):
+    from vgmvs_reference.kinematic_robot import KinematicRobot
+
+    capture = KinematicRobot.capture
+    calls = []
+
+    def flaky(self):
+        calls.append(1)
+        if len(calls) > 3:
+            raise RuntimeError("camera driver crashed")
+        return capture(self)
+
+    monkeypatch.setattr(KinematicRobot, "capture", flaky)
+    config = _sweep_config(tmp_path)
+    assert main(["collect", config, "--out", str(tmp_path / "ds")]) == FAULT
+    err = capsys.readouterr().err
+    assert "error: RuntimeError: camera driver crashed" in err and "Traceback" not in err
+    calls.clear()
+    assert main(["teach", config, "--out", str(tmp_path / "taught"), "--now", "--collect"]) == FAULT
+    assert "error: RuntimeError: camera driver crashed" in capsys.readouterr().err
+
+
+def test_collect_exit_code_of_each_status():
+    from vgmvs.exit_codes import collect_exit_code
+
+    assert collect_exit_code("complete") == DONE
+    assert collect_exit_code("partial", at_limit=True) == DONE
+    assert collect_exit_code("partial") == NOT_CONVERGED  # the sweep ended before its frames
+    assert collect_exit_code("tracking_error: the TCP is 12 mm off the spiral") == NOT_CONVERGED
+    assert collect_exit_code("robot_error: unreachable: goal at [1, 0, 0] m (at t = 0.2 s of 1 s)") == NOT_CONVERGED
+    assert collect_exit_code("robot_error: reflex: libfranka: cartesian_reflex (at t = 0.2 s of 1 s)") == FAULT
+    assert collect_exit_code("robot_error: safety: the TCP moved at 0.4 m/s (at t = 0.2 s of 1 s)") == FAULT
+    assert collect_exit_code("error: RuntimeError: boom") == FAULT
+    assert collect_exit_code("interrupted") == INTERRUPTED
+
+
+def test_collect_and_teach_help_list_the_exit_codes(capsys):
+    for command in ("collect", "teach"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        text = " ".join(capsys.readouterr().out.split())
+        for code in ("3 the sweep ended early", "4 a safety stop", "2 bad config", "130 interrupted"):
+            assert code in text, (command, code)

@@ -1,4 +1,5 @@
-"""The exit codes of ``vgmvs run``: what a script reads from a trial's end (README, ``vgmvs run --help``).
+"""The exit codes of ``vgmvs run``, ``vgmvs collect`` and ``vgmvs teach``: what a script reads from a command's end
+(README, each command's ``--help``).
 
 A bench keeps every ending as a result (trials.jsonl); only a single run turns it into a code.
 """
@@ -35,3 +36,36 @@ def run_exit_code(result: RunResult, dry_run: bool = False) -> int:
     if reason == "converged" and result.success is not False:
         return DONE
     return NOT_CONVERGED
+
+
+def _collect_epilog(done: str) -> str:
+    return (f"exit codes: {DONE} {done}, {NOT_CONVERGED} the sweep ended early (the arm lost the spiral, a "
+            f"simulated arm's refusal, frames missing), {FAULT} a safety stop, robot error or a component's "
+            f"exception (the arm was stopped), {BAD_INPUT} bad config or arguments, {INTERRUPTED} interrupted "
+            f"(Ctrl-C)")
+
+
+COLLECT_EPILOG = _collect_epilog("the spiral recorded (or stopped at capture.max_frames, as asked)")
+TEACH_EPILOG = _collect_epilog("the target taught (with --collect: and the spiral recorded)")
+
+
+def robot_error_code(reason: str) -> int:
+    """The exit code of a command ended by a RobotError with this ``reason``: a fault (safety stop, vendor reflex,
+    lost link, camera), or a simulated arm's refusal ("collision", "unreachable", ...), an outcome."""
+    return FAULT if reason.startswith("safety") or reason in FAULT_REASONS else NOT_CONVERGED
+
+
+def collect_exit_code(status: str, at_limit: bool = False) -> int:
+    """The exit code of a collection's ``status`` (vgmvs.collect.CollectSummary): ``complete``, ``partial``
+    (``at_limit``: stopped at capture.max_frames, as asked), ``tracking_error: ...``, ``robot_error: REASON: ...``,
+    ``error: ...`` (a component's exception) or ``interrupted``."""
+    kind, _, rest = status.partition(": ")
+    if kind == "interrupted":
+        return INTERRUPTED
+    if kind == "robot_error":
+        return robot_error_code(rest.split(":", 1)[0].strip())
+    if kind == "error":
+        return FAULT
+    if kind == "complete" or (kind == "partial" and at_limit):
+        return DONE
+    return NOT_CONVERGED  # tracking_error, or partial: the sweep ended before its frames

@@ -21,11 +21,14 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 
 
 def register(subparsers) -> None:
+    from vgmvs.exit_codes import TEACH_EPILOG
+
     p = subparsers.add_parser(
         "teach", help="save the arm's current TCP pose and camera image as a taught target (then the spiral)",
         description="Move the arm to the target (hand guiding or jogging), press Enter (or pass --now): the TCP "
                     "pose and one image are saved to DIR as a taught target; --collect also records the spiral "
-                    "around it into DIR/dataset. Run against it with scene: {type: taught, path: DIR}.")
+                    "around it into DIR/dataset. Run against it with scene: {type: taught, path: DIR}.",
+        epilog=TEACH_EPILOG)
     p.add_argument("config", help="run or collect config whose robot (and scene) sections to use, or a bundled "
                    "config's name")
     p.add_argument("--out", required=True, help="folder for taught.yaml, reference.png and dataset/")
@@ -76,6 +79,7 @@ def cmd_teach(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from vgmvs.config import COMPONENT_SECTIONS, ConfigError, apply_overrides, load_yaml
+    from vgmvs.exit_codes import FAULT, INTERRUPTED, collect_exit_code, robot_error_code
     from vgmvs.resources import find_config, resolve_config_paths
     from vgmvs.runner import build_world
     from vgmvs.safety import SafeRobot
@@ -128,15 +132,21 @@ def cmd_teach(args: argparse.Namespace) -> int:
         print(f"{summary.status}: {summary.n_frames}/{summary.n_planned} frames in {summary.path}")
         if summary.status.startswith(("robot_error", "tracking_error")):
             print(f"error: {summary.status}", file=sys.stderr)
-            return 1
-        return 0
+        limit = cfg.capture.max_frames
+        return collect_exit_code(summary.status, limit is not None and summary.n_frames >= limit)
     except KeyboardInterrupt:
         robot.stop()
         print("\ninterrupted: the robot was stopped", file=sys.stderr)
-        return 130
+        return INTERRUPTED
     except RobotError as exc:
         robot.stop()
         print(f"error: robot_error: {exc.describe()}", file=sys.stderr)
-        return 1
+        return robot_error_code(exc.reason)
+    except (ConfigError, OSError):  # bad input: exit 2 (cli.main)
+        raise
+    except Exception as exc:  # a component's exception (camera, scene): the arm is stopped, no traceback
+        robot.stop()
+        print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return FAULT
     finally:
         robot.close()
