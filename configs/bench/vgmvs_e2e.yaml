@@ -1,4 +1,4 @@
-# VGM-VS end to end (issues 7, 13): both VGM-VS variants with the task-scene stand-in, every task scene, small
+# VGM-VS end to end: both VGM-VS variants with the task-scene stand-in, every task scene, small
 # and large perturbations, the paper's protocol (non-convergent after 60 s of simulated time), plus the
 # premature-convergence guard table.
 #   vgmvs bench configs/bench/vgmvs_e2e.yaml --settings large --trials 20 --workers 2 --out runs/vgmvs_e2e

@@ -1,4 +1,4 @@
-# VGM-VS with the task-scene stand-in (issue 13; models/vggt_omega_small_scenes/MODEL_CARD.md): both variants
+# VGM-VS with the task-scene stand-in (models/vggt_omega_small_scenes/MODEL_CARD.md): both variants
 # in RAM insertion, the scene the stand-in has been trained for so far, small and large perturbations, the
 # paper's protocol (non-convergent after 60 s of simulated time), plus the premature-convergence guard table.
 #   vgmvs bench configs/bench/vgmvs_standin.yaml --settings large --trials 20 --workers 2 --out runs/vgmvs_standin

@@ -1,4 +1,4 @@
-# Residual bench (issue 26): task success against a residual on the converged pose, open loop vs force-guided
+# Residual bench: task success against a residual on the converged pose, open loop vs force-guided
 #   vgmvs contact-bench contact/residual --out runs/contact      (docs/force_feedback.md; ~12 min on 2 cores)
 name: contact residual bench
 seed: 0

@@ -1,4 +1,4 @@
-# Residual bench (issue 26): task success against a residual on the converged pose, open loop vs force-guided
+# Residual bench: task success against a residual on the converged pose, open loop vs force-guided
 #   vgmvs contact-bench contact/residual_tilt --out runs/contact_tilt      (docs/force_feedback.md)
 name: contact residual bench, larger rotations
 seed: 0

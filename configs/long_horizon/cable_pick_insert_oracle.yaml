@@ -1,4 +1,4 @@
-# The two-stage cable task with the oracle estimator (issue 26, docs/long_horizon.md): pick the USB-C plug from its
+# The two-stage cable task with the oracle estimator (docs/long_horizon.md): pick the USB-C plug from its
 # holder, then insert it into the laptop's port, in one world (scenes/cable_pick_insert.yaml), through references
 # chosen automatically from a scripted demonstration.
 #   vgmvs long-horizon run long_horizon/cable_pick_insert_oracle --out runs/lh_pick_insert

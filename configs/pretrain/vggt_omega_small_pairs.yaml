@@ -1,4 +1,4 @@
-# The pair-reading stand-in (issue 24): one model for the three task scenes, trained on references drawn over
+# The pair-reading stand-in: one model for the three task scenes, trained on references drawn over
 # each task's workspace (never on the task's own reference, nor on the held-out references):
 #   vgmvs pretrain scene-train configs/pretrain/vggt_omega_small_pairs.yaml --out runs/pairs
 # Rerunning the same command resumes both the rendering and the training. The curve in eval_log.jsonl is the

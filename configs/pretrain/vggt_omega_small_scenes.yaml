@@ -1,4 +1,4 @@
-# The task-scene stand-in for VGGT-Ω pre-training (issue 13; models/vggt_omega_small_scenes/MODEL_CARD.md):
+# The task-scene stand-in for VGGT-Ω pre-training (models/vggt_omega_small_scenes/MODEL_CARD.md):
 #   vgmvs pretrain scene-train configs/pretrain/vggt_omega_small_scenes.yaml --out runs/standin
 # Rerunning the same command resumes both the rendering and the training.
 data:

@@ -15,7 +15,7 @@ import time
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0], allow_abbrev=False)
     ap.add_argument("--preset", default="vggt_omega_small")
     ap.add_argument("--hw", type=int, nargs=2, default=(128, 160), metavar=("H", "W"), help="model input size")
     ap.add_argument("--batch", type=int, default=16, help="pairs per step")

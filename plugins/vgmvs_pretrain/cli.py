@@ -305,7 +305,8 @@ def cmd_engine_bench(args) -> int:
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("pretrain", help="pre-train a small VGGT-Ω on random PyBullet scenes")
+    p = subparsers.add_parser("pretrain", help="pre-train the small VGGT-Ω stand-ins on renders of the task scenes "
+                              "(scene-*; run/data/eval: the random-tabletop model, the lineage root)")
     sub = p.add_subparsers(dest="pretrain_command", required=True)
 
     def common(q: argparse.ArgumentParser) -> None:

@@ -229,7 +229,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     """``python -m vgmvs_vggt.cli vggt ...``: the same commands where vgmvs is importable but not installed
     (its entry points, which add ``vgmvs vggt``, are then missing), e.g. a bare GPU machine."""
-    parser = argparse.ArgumentParser(prog="python -m vgmvs_vggt.cli")
+    from vgmvs.cli import Parser  # no abbreviations, its subcommands' parsers included
+
+    parser = Parser(prog="python -m vgmvs_vggt.cli")
     add_commands(parser.add_subparsers(dest="command", required=True))
     args = parser.parse_args(argv)
     return int(args.func(args) or 0)
