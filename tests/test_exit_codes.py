@@ -190,3 +190,24 @@ def test_collect_and_teach_help_list_the_exit_codes(capsys):
         text = " ".join(capsys.readouterr().out.split())
         for code in ("3 the sweep ended early", "4 a safety stop", "2 bad config", "130 interrupted"):
             assert code in text, (command, code)
+
+
+def test_a_refused_move_to_the_start_is_the_trial_s_reason(tmp_path, monkeypatch, capsys):
+    """A hardware arm's reflex on the way to the start ends the run with that reason (exit 4), not a traceback."""
+    from vgmvs_reference.kinematic_robot import KinematicRobot
+
+    from vgmvs.types import RobotError
+
+    reset = KinematicRobot.reset
+    calls = []
+
+    def reflex_on_the_second(self, T_w_e):  # the first reset takes the reference
+        calls.append(1)
+        if len(calls) > 1:
+            raise RobotError("libfranka: goal is unreachable", reason="reflex")
+        return reset(self, T_w_e)
+
+    monkeypatch.setattr(KinematicRobot, "reset", reflex_on_the_second)
+    rc, result = _run(tmp_path)
+    assert (rc, result["reason"], result["iterations"]) == (FAULT, "reflex", 0)
+    assert "error: the move to the start failed: reflex: libfranka: goal is unreachable" in capsys.readouterr().err

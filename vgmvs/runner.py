@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -15,7 +16,7 @@ from vgmvs.loop import result_from_records, servo
 from vgmvs.perturbation import sample_start_ee
 from vgmvs.plugins import Registry, default_registry
 from vgmvs.safety import SafeRobot, SafetyViolation, check_loop_limits
-from vgmvs.types import Frame, RunResult
+from vgmvs.types import REASONS, Frame, RobotError, RunResult
 
 
 @dataclass
@@ -120,6 +121,9 @@ def run_trial(cfg: RunConfig, parts: Components, observers: list[RunObserver] | 
         robot.reset(T_w_e_start)
     except SafetyViolation as exc:  # the start itself is outside the limits: no loop
         reason, records = exc.describe(), []
+    except RobotError as exc:  # the arm refused the move to the start (a vendor reflex, a simulated IK): no loop
+        reason, records = (exc.reason if exc.reason in REASONS else "robot_error"), []
+        print(f"error: the move to the start failed: {exc.describe()}", file=sys.stderr)
     else:
         reason, records = None, None
 
