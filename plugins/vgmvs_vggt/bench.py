@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import platform
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -102,6 +103,7 @@ def bench(
     checkpoint: str | None = None,
     vs_modules: bool = False,
     images: str | None = None,
+    anchored: bool = False,
 ) -> dict[str, Any]:
     """Run the benchmark; returns a JSON-friendly dict (see ``format_report``)."""
     import torch
@@ -142,6 +144,15 @@ def bench(
         K = np.array([[width, 0, width / 2], [0, width, height / 2], [0, 0, 1.0]])
         views = [Frame(rgb=v, K=K, timestamp=float(i)) for i, v in enumerate(view_rgbs)]
         frames = [Frame(rgb=ref_rgb, K=K, timestamp=0.0), *views[:3]]
+    anc = None
+    if anchored:  # the anchored step (anchor.py): an anchor of the frames' camera; its content does not matter
+        import tempfile
+
+        from .anchor import Anchor, write_anchor
+
+        anchor_rgb = rng.integers(0, 256, size=frames[0].rgb.shape, dtype=np.uint8)
+        path = write_anchor(Path(tempfile.mkdtemp()), Anchor(name="bench", rgb=anchor_rgb, K=K, input_hw=None))
+        anc = cls(cfg.model_copy(update={"anchored": True, "anchor": str(path)}))
     sync = torch.cuda.synchronize if est.device.type == "cuda" else (lambda: None)
     compiled = compile_step(est, compile_mode, sync, compile_backend)
 
@@ -175,13 +186,13 @@ def bench(
     est.set_reference(frames[0])
     sync()
     ref_ms = (time.perf_counter() - t0) * 1000.0
-    others = [e for e in (sym, mod) if e is not None]
+    others = [e for e in (sym, mod, anc) if e is not None]
     for e in others:
         e.set_reference(frames[0])
     stats = timed_interleaved([(lambda i, e=e: e.estimate(frames[1 + i % 3])) for e in (est, *others)])
     c = stats[0]
-    s = stats[1] if sym is not None else None
-    m = stats[-1] if mod is not None else None
+    named = dict(zip([k for k, e in (("sym", sym), ("mod", mod), ("anc", anc)) if e is not None], stats[1:]))
+    s, m, a = named.get("sym"), named.get("mod"), named.get("anc")
     modules_diff = None
     if mod is not None:  # the fused step must give the module path's pose (to float rounding)
         modules_diff = max(float(np.abs(est.estimate(f).T_c_c0 - mod.estimate(f).T_c_c0).max()) for f in views)
@@ -204,6 +215,9 @@ def bench(
         "step_cached": c,
         "step_symmetric": s,
         "symmetric_over_plain": s["median_ms"] / c["median_ms"] if s else None,
+        "step_anchored": a,
+        "anchored_over_plain": {"median_ms": a["median_ms"] / c["median_ms"],
+                                "cpu_median_ms": a["cpu_median_ms"] / c["cpu_median_ms"]} if a else None,
         "step_modules": m,
         "plain_over_modules": {"median_ms": c["median_ms"] / m["median_ms"],
                                "cpu_median_ms": c["cpu_median_ms"] / m["cpu_median_ms"]} if m else None,
@@ -249,6 +263,13 @@ def format_report(r: dict[str, Any]) -> str:
             f"  servo step, symmetric:        median {s['median_ms']:.2f} ms  p90 {s['p90_ms']:.2f} ms "
             f"({1000.0 / s['median_ms']:.1f} Hz)  min {s['min_ms']:.2f}  cpu {s['cpu_median_ms']:.2f} ms  "
             f"(x{r['symmetric_over_plain']:.2f} the plain step, timed interleaved with it)")
+    a = r.get("step_anchored")
+    if a is not None:
+        ratio = r["anchored_over_plain"]
+        lines.append(
+            f"  servo step, anchored:         median {a['median_ms']:.2f} ms  p90 {a['p90_ms']:.2f} ms "
+            f"({1000.0 / a['median_ms']:.1f} Hz)  min {a['min_ms']:.2f}  cpu {a['cpu_median_ms']:.2f} ms  "
+            f"(x{ratio['median_ms']:.3f} the plain step, cpu x{ratio['cpu_median_ms']:.3f}; timed interleaved)")
     if u is not None:
         lines += [
             f"  uncached pair:                median {u['median_ms']:.2f} ms  p90 {u['p90_ms']:.2f} ms  "

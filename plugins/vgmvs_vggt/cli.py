@@ -66,6 +66,9 @@ def add_commands(subparsers) -> None:
     b.add_argument("--images", default=None,
                    help="a reference-set shard (.npz with uint8 `reference` and `images`): time and compare on "
                    "these views instead of random images (sets the input size)")
+    b.add_argument("--anchored", action="store_true",
+                   help="also time the anchored step (anchored: true: the current image read against an anchor, "
+                   "composed with the reference's cached reading), interleaved with the plain one")
     b.add_argument("--json", action="store_true", help="print JSON instead of text")
     b.set_defaults(func=cmd_bench)
 
@@ -221,7 +224,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     r = bench(preset=args.preset, height=args.height or 240, width=args.width or 320, iters=args.iters,
               warmup=args.warmup, device=args.device, threads=args.threads, dtype=args.dtype, autocast=args.autocast,
               compile_mode=args.compile, pair=not args.no_pair, long_side=args.long_side, symmetric=args.symmetric,
-              checkpoint=args.checkpoint, vs_modules=args.vs_modules, images=args.images)
+              checkpoint=args.checkpoint, vs_modules=args.vs_modules, images=args.images, anchored=args.anchored)
     print(json.dumps(r, indent=2) if args.json else format_report(r))
     return 0
 

@@ -74,3 +74,12 @@ def test_images_time_and_compare_on_given_views(data_dir, tmp_path):
               warmup=0, pair=False, vs_modules=True)
     assert r["input_hw"] == [48, 64] and r["compared_views"] == 5 and r["max_abs_diff_vs_modules"] < 1e-5
     assert "5 views of" in format_report(r)
+
+
+def test_anchored_times_the_anchored_step_beside_the_plain_one(capsys):
+    argv = ["vggt", "bench", "--preset", "vggt_omega_tiny", "--height", "48", "--width", "64", "--iters", "2",
+            "--warmup", "1", "--no-pair", "--anchored", "--json"]
+    assert _run(argv) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["step_anchored"]["median_ms"] > 0 and r["anchored_over_plain"]["cpu_median_ms"] > 0
+    assert "servo step, anchored:" in format_report(r)
