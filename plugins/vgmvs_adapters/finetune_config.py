@@ -61,7 +61,9 @@ class TrainConfig(_Strict):
     # beyond the paper (which trains the camera head alone): "model" trains the aggregator too, so the robot's
     # own recording at a new target adapts what the head reads (a head on frozen tokens cannot learn what the
     # aggregator does not carry, docs/adaptation.md). No token cache then; the artifact holds the aggregator too.
-    trainable: Literal["head", "model"] = "head"
+    # "attention": the aggregator's alternating-attention layers and tokens with the head, the patch embedding
+    # frozen (its tokens computed once per image: ~1.5x faster steps than "model" at the small preset)
+    trainable: Literal["head", "model", "attention"] = "head"
     lr_model: float = Field(1e-5, gt=0)  # aggregator learning rate (trainable: model)
     # beyond the paper: "fit" puts a learned scalar on the head's translation, started at the scale-only fit of
     # the initial head's training predictions (the Sim(3) adapter's s), so training refines a metric model

@@ -153,16 +153,20 @@ class Trainable(nn.Module):
     """What is optimised: the camera head and the hand–eye, and the aggregator when one is given
     (``trainable: model``; ``forward`` then takes image pairs instead of tokens). DDP wraps this module only."""
 
-    def __init__(self, camera_head: nn.Module, hand_eye: HandEye, aggregator: nn.Module | None = None) -> None:
+    def __init__(self, camera_head: nn.Module, hand_eye: HandEye, aggregator: nn.Module | None = None,
+                 image_hw: tuple[int, int] | None = None) -> None:
         super().__init__()
         self.head = camera_head
         self.hand_eye = hand_eye
         self.aggregator = aggregator
+        self.image_hw = image_hw  # set: ``forward`` takes the frozen patch embedding's tokens (trainable: attention)
         # the head's translation times exp(log_scale) (train.translation_scale: fit); stays 0 otherwise
         self.log_scale = nn.Parameter(torch.zeros((), dtype=torch.float32), requires_grad=False)
 
     def forward(self, tokens: list[Tensor | None] | Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
-        if isinstance(tokens, Tensor):  # image pairs [B, 2, 3, h, w]: the trained aggregator's pose-only pass
+        if isinstance(tokens, Tensor) and self.image_hw is not None:  # patch tokens [B, 2, h*w, C]
+            tokens = self.aggregator.forward_from_patches(tokens, self.image_hw, pose_only=True)
+        elif isinstance(tokens, Tensor):  # image pairs [B, 2, 3, h, w]: the trained aggregator's pose-only pass
             tokens = self.aggregator(tokens, pose_only=True)
         enc = self.head(tokens)
         q_ec, t_ec = self.hand_eye()
@@ -235,8 +239,10 @@ class Trainer:
             raise ValueError(f"train.batch_size {self.tc.batch_size} is not divisible by the {dist.world} processes")
         self.b_local = self.tc.batch_size // dist.world
 
-        # trainable head (float32) + hand–eye; the aggregator frozen unless trainable: model
-        self.train_aggregator = self.tc.trainable == "model"
+        # trainable head (float32) + hand–eye; the aggregator frozen unless trainable: model (all of it) or
+        # attention (all but the patch embedding, whose per-image tokens are then computed once)
+        self.train_aggregator = self.tc.trainable in ("model", "attention")
+        self.frozen_patches = self.tc.trainable == "attention"
         model.eval()
         for p in model.parameters():
             p.requires_grad_(False)
@@ -245,13 +251,14 @@ class Trainer:
             p.requires_grad_(True)
         if self.train_aggregator:
             model.aggregator.float()
-            for p in model.aggregator.parameters():
-                p.requires_grad_(True)
+            for name, p in model.aggregator.named_parameters():
+                p.requires_grad_(not (self.frozen_patches and name.startswith("patch_embed.")))
         self.T_e_c_init = _initial_T_e_c(cfg, self.T_e_c_calibrated)
         hand_eye = HandEye(torch.as_tensor(self.T_e_c_init)).to(self.device)
         hand_eye.rotvec.requires_grad_(self.tc.learn_hand_eye)
         hand_eye.dt.requires_grad_(self.tc.learn_hand_eye)
         self.trainable = Trainable(model.camera_head, hand_eye, model.aggregator if self.train_aggregator else None)
+        self.patches: Tensor | None = None  # trainable: attention, no augmentation: every stored image's patch tokens
         self.ddp = self.trainable
         if dist.enabled:
             from torch.nn.parallel import DistributedDataParallel
@@ -261,8 +268,8 @@ class Trainer:
         groups = [{"params": list(model.camera_head.parameters()), "lr": self.tc.lr,
                    "weight_decay": self.tc.weight_decay}]
         if self.train_aggregator:
-            groups.append({"params": list(model.aggregator.parameters()), "lr": self.tc.lr_model,
-                           "weight_decay": self.tc.weight_decay})
+            groups.append({"params": [p for p in model.aggregator.parameters() if p.requires_grad],
+                           "lr": self.tc.lr_model, "weight_decay": self.tc.weight_decay})
         if self.tc.learn_hand_eye:
             groups.append({"params": [hand_eye.rotvec, hand_eye.dt], "lr": self.tc.lr_hand_eye, "weight_decay": 0.0})
         if self.tc.translation_scale == "fit":
@@ -287,6 +294,10 @@ class Trainer:
         self.store = ImageStore(dataset, estimator, self.device, progress=self.tc.progress and dist.main,
                                 extra=[self.anchor.rgb] if self.anchor is not None else [])
         self.cache_train = self.tc.cache_tokens and not cfg.augment.enabled and not self.train_aggregator
+        if self.frozen_patches:
+            self.trainable.image_hw = tuple(self.store.hw)
+            if not cfg.augment.enabled:
+                self.patches = self._embed_stored()
         self._train_cache: dict[tuple[int, int], Tensor] = {}
         self.estimator_info = self.provenance.get("estimator", {"class": type(estimator).__name__})
         self.fingerprint = _fingerprint(cfg, dataset, self.estimator_info)
@@ -380,9 +391,25 @@ class Trainer:
         if not self.train_aggregator:
             return (*self._tokens_for(ref, cur, aug_params), rows)
         t0 = time.perf_counter()
-        imgs = self._images(ref, cur, aug_params)
+        if self.patches is not None:  # the frozen patch embedding's tokens of the stored images
+            inputs = self.patches[torch.as_tensor(np.stack([ref, cur], 1), device=self.device)]
+        else:
+            inputs = self._images(ref, cur, aug_params)
+            if self.frozen_patches:  # augmented images: their patch tokens now, without gradients
+                with torch.no_grad():
+                    emb = self.model.aggregator._embed(inputs)
+                inputs = emb.view(inputs.shape[0], inputs.shape[1], *emb.shape[1:])
         self._sync()
-        return imgs, time.perf_counter() - t0, rows
+        return inputs, time.perf_counter() - t0, rows
+
+    def _embed_stored(self) -> Tensor:
+        """The frozen patch embedding's tokens [N, h*w, C] of every stored image, computed once."""
+        out = []
+        with torch.no_grad():
+            for k in range(0, len(self.store.images), 64):
+                imgs = self.store.images[k : k + 64].float()[:, None] / 255.0
+                out.append(self.model.aggregator._embed(imgs).float())
+        return torch.cat(out)
 
     def _predict(self, module: nn.Module, tokens: list, rows: np.ndarray | None = None) -> tuple[Tensor, Tensor]:
         enc, q_ec, t_ec, scale = module(tokens)

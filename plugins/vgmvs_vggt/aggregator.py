@@ -132,16 +132,26 @@ class _AggregatorBase(nn.Module):
         if reference is not None and reference.image_hw != (H, W):
             raise ValueError(f"reference was encoded at {reference.image_hw}, current images are {(H, W)}")
         patches = self._embed(images)
-        special = self._special(B, Sc, first=reference is None).to(patches.dtype)
+        if reference is None:
+            return self.forward_from_patches(patches.view(B, Sc, *patches.shape[1:]), (H, W), pose_only)
+        special = self._special(B, Sc, first=False).to(patches.dtype)
         tokens = torch.cat([special, patches], dim=1)  # [B*Sc, T, C]
         T, C = tokens.shape[1], tokens.shape[2]
         frame_rope = self._frame_rope(h, w)
-        frame0 = None
-        if reference is not None:
-            cur = self.frame_blocks[0](tokens, frame_rope).view(B, Sc, T, C)
-            ref = reference.frame0_tokens.to(cur.dtype).expand(B, -1, -1)[:, None]
-            frame0 = torch.cat([ref, cur], dim=1)  # [B, S, T, C]
-        return self._alternate(tokens, frame0, B, Sc + (reference is not None), frame_rope, pose_only)
+        cur = self.frame_blocks[0](tokens, frame_rope).view(B, Sc, T, C)
+        ref = reference.frame0_tokens.to(cur.dtype).expand(B, -1, -1)[:, None]
+        frame0 = torch.cat([ref, cur], dim=1)  # [B, S, T, C]
+        return self._alternate(tokens, frame0, B, Sc + 1, frame_rope, pose_only)
+
+    def forward_from_patches(self, patches: Tensor, image_hw: tuple[int, int], pose_only: bool = False
+                             ) -> list[Tensor | None]:
+        """``forward`` from the patch embedding's output [B, S, h*w, C] of images of size ``image_hw``: a
+        fine-tune that keeps the patch embedding frozen computes it once per image (``trainable: attention``)."""
+        B, S = patches.shape[:2]
+        flat = patches.reshape(B * S, *patches.shape[2:])
+        tokens = torch.cat([self._special(B, S, first=True).to(flat.dtype), flat], dim=1)  # [B*S, T, C]
+        rope = self._frame_rope(image_hw[0] // self.patch_size, image_hw[1] // self.patch_size)
+        return self._alternate(tokens, None, B, S, rope, pose_only)
 
     def forward_both_orders(self, images: Tensor, reference: ReferenceTokens, pose_only: bool = True
                             ) -> list[Tensor | None]:

@@ -50,14 +50,22 @@ def _estimator(anchor=None):
                                               else str(anchor)))
 
 
-@pytest.mark.parametrize("trainable", ["head", "model"])
-def test_the_anchored_estimator_reproduces_the_trainers_held_out_error(tmp_path, setup, trainable):
+@pytest.mark.parametrize(("trainable", "augment"), [("head", True), ("model", True), ("attention", True),
+                                                     ("attention", False)])
+def test_the_anchored_estimator_reproduces_the_trainers_held_out_error(tmp_path, setup, trainable, augment):
     """The artifact records its anchor; an anchored estimator with it attached gives the trainer's held-out
     error on the held-out images (so training scored the composed reading the loop uses), with the head
     trained alone and with the aggregator (each image of a batch read once against the anchor)."""
     data, anchor = setup
-    out = _train(tmp_path, data, anchor, epochs=2, trainable=trainable,
-                 **({"lr_model": 1e-3} if trainable == "model" else {}))
+    out = _train(tmp_path, data, anchor, epochs=2, trainable=trainable, augment={"enabled": augment},
+                 **({} if trainable == "head" else {"lr_model": 1e-3}))
+    if trainable == "attention":  # the aggregator trained, its patch embedding left as it was
+        start = _estimator(anchor).model.state_dict()
+        trained = read_head(out)
+        assert any(not torch.equal(v, start[k]) for k, v in trained.items() if k.startswith("aggregator.frame"))
+        for k, v in trained.items():
+            if k.startswith("aggregator.patch_embed."):
+                torch.testing.assert_close(v, start[k], atol=0, rtol=0, msg=k)
     meta = read_artifact_meta(out)
     assert meta["anchored"] == "scene_a" and meta["estimator"]["anchored"] is True
     ad = FinetuneAdapter(FinetuneConfig(path=str(out)))

@@ -166,3 +166,15 @@ def test_an_anchor_read_at_another_input_size_is_refused(data_dir, tmp_path):
     with pytest.raises(ValueError, match="read at 128x160"):
         VggtOmegaEstimator(VggtOmegaConfig(checkpoint=str(data_dir / "vggt_omega_tiny" / "model.safetensors"),
                                            anchored=True, anchor=str(path)))
+
+
+def test_the_aggregator_from_patch_tokens_equals_it_from_images(data_dir):
+    """forward_from_patches (a fine-tune with the patch embedding frozen) is forward on the images."""
+    est = VggtOmegaEstimator(VggtOmegaConfig(checkpoint=str(data_dir / "vggt_omega_tiny" / "model.safetensors")))
+    agg = est.model.aggregator
+    x = torch.stack([est.preprocess(_frame(s).rgb)[0] for s in (0, 1, 2, 3)]).view(2, 2, 3, 48, 64)
+    with torch.no_grad():
+        want = agg(x, pose_only=True)[-1]
+        patches = agg._embed(x)
+        got = agg.forward_from_patches(patches.view(2, 2, *patches.shape[1:]), (48, 64), pose_only=True)[-1]
+    torch.testing.assert_close(got, want, atol=1e-6, rtol=0)
