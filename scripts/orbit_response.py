@@ -1,7 +1,8 @@
 """What does a stand-in predict on an orbit about its target? (a diagnostic, issue 24)
 
 The free-camera loops to references a model was not trained on stop 5-9 mm / 2-3 deg from the goal, in states
-like an orbit about the look-at point (``docs/stand_in.md`` items 20-21). For each reference this renders such
+like an orbit about the look-at point (``models/vggt_omega_small_scenes/MODEL_CARD.md``, History, items 20-21).
+For each reference this renders such
 orbits (the camera turned by theta about its x or y axis and moved so the look-at point stays where the
 reference sees it) and plain sideways moves, asks the model for T_c_c0 with the reference's true scene scale (a
 perfect Sim(3), as ``vgmvs pretrain scene-loop`` does), and prints what one PBVS step would do there:

@@ -1,5 +1,5 @@
 # Scene data for the metric adapters in the zero-shot peg board (scenes/peg_board.yaml): the paper's spiral,
-# 10 Hz (thin 9), 1 201 frames. Used for docs/stand_in.md item 21 (zero-shot on the arm).
+# 10 Hz (thin 9), 1 201 frames. Used for zero-shot on the arm (models/vggt_omega_small_scenes/MODEL_CARD.md, item 21).
 #   vgmvs collect configs/collect/peg_board.yaml --out data/peg_board
 scene:
   type: pybullet_scene

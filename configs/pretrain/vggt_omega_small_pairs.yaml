@@ -46,7 +46,8 @@ train:
   p_identity: 0.05
   p_view_pair: 0.25
   p_canonical: 0.0
-  eps_point_mm: [200.0, 0.5]  # start absolute (the rotation collapse of a small ε: docs/stand_in.md item 1)
+  # start absolute: a small ε collapses rotation (models/vggt_omega_small_scenes/MODEL_CARD.md, History, item 1)
+  eps_point_mm: [200.0, 0.5]
   eps_rot_deg: [20.0, 0.3]
   anneal_fraction: 0.8
   rot_weight: 0.5

@@ -6,7 +6,8 @@
 # (10-30 mm / 2-8 deg from the goal) differ from the reference by 1-2 px edge shifts; at 240x320 by 2-4 px.
 # The samplers and seeds are those of vggt_omega_small_scenes_cables.yaml, fewer shards (a 240x320 training
 # step costs 4x a 128x160 one, so fewer pairs are drawn in the same hours). Starts from the 128x160 model
-# (DINOv3 RoPE: any grid). Measured 2026-12-17 (stage L, 60 min, 1 986 steps; docs/stand_in.md item 12):
+# (DINOv3 RoPE: any grid). Measured 2026-12-17 (stage L, 60 min, 1 986 steps;
+# models/vggt_omega_small_scenes_cables/MODEL_CARD.md, History, item 12):
 # held-out not better than the 128x160 model's on the same poses (better only in the largest bins), the same
 # premature stops on the arm, 3x the estimate time (55 ms). Not shipped.
 data:

@@ -1,5 +1,5 @@
 # The cable scenes' stand-in with the dense auxiliary loss: stage D2 of models/vggt_omega_small_scenes_cables
-# (2026-12-19, docs/stand_in.md item 13; its model card has the measured figures):
+# (2026-12-19; its model card has the measured figures, and its History item 13):
 #   vgmvs pretrain scene-data  configs/pretrain/vggt_omega_small_scenes_cables_depth.yaml --out runs/standin_d2 --workers 2
 #   vgmvs pretrain scene-dagger configs/pretrain/vggt_omega_small_scenes_cables_depth.yaml --weights MODEL \
 #     --out runs/standin_d2 --name dagger_k --shards 12 --starts-per-shard 10 --seed 301 --workers 2

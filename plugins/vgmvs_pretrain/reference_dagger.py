@@ -1,6 +1,7 @@
 """On-loop views to the training references: where a loop driven by the current pair model goes, as reference shards.
 
-A pair model trained on sampled clusters stops 5-10 mm short of a new reference (docs/stand_in.md item 19):
+A pair model trained on sampled clusters stops 5-10 mm short of a new reference
+(models/vggt_omega_small_scenes/MODEL_CARD.md, History, item 19):
 it has false fixed points, states where it predicts almost no motion. A sampler rarely draws them; the loop
 finds them. For each *training* reference shard k of a task (``data/references/TASK/ref_k.npz``, never a
 held-out one), a free camera is servoed toward that reference by the model the way the arm moves under the

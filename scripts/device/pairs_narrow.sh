@@ -1,5 +1,6 @@
 #!/bin/bash
-# The narrow pair-reading run (docs/stand_in.md items 19-21: RAM insertion, 64 training references) on the GPU
+# The narrow pair-reading run (models/vggt_omega_small_scenes/MODEL_CARD.md, History, items 19-21:
+# RAM insertion, 64 training references) on the GPU
 # machine the `device` tool lends, as one short call. It runs THERE, from the repository root, on data rendered
 # HERE (that machine has no pybullet); docs/training_on_a_gpu.md gives the steps before and after the call.
 #
