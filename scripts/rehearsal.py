@@ -47,7 +47,7 @@ BOARD = {"squares": [7, 5], "square_mm": 25.0, "marker_mm": 18.0, "dictionary": 
 SPIRAL = {"r_max_mm": 40, "length_mm": 80, "turns": 2, "duration_s": 3.0, "camera_fps": 10, "seed": 0}
 
 
-def build_cell(latency_s: float = 0.012, fps: int = 30) -> Cell:
+def build_cell(latency_s: float = 0.012, fps: int = 30, robot: str = "franka") -> Cell:
     """The Thor of configs/ram_insertion_sim3.yaml at the D405's 480x640 in the RAM scene, its camera off the
     nominal mount by MOUNT_ERROR_*; a ChArUco board on the table beside the motherboard."""
     from vgmvs_pybullet.config import PybulletSceneConfig, ThorConfig
@@ -59,7 +59,7 @@ def build_cell(latency_s: float = 0.012, fps: int = 30) -> Cell:
                                mount_error_deg=MOUNT_ERROR_DEG))
     scene = PybulletScene(PybulletSceneConfig(name="ram_insertion"))
     scene.build(arm)
-    cell = Cell(arm, scene, fps=fps, latency_s=latency_s)
+    cell = Cell(arm, scene, fps=fps, latency_s=latency_s, robot=robot)
     cell.place_board(np.array(BOARD_CENTRE_W))
     return cell
 
@@ -83,8 +83,15 @@ def _pose(T: np.ndarray) -> dict[str, list[float]]:
     return {"position": p.tolist(), "quat_xyzw": q.tolist()}
 
 
-def robot_section(mount: Any) -> dict[str, Any]:
-    return {"type": "franka", "host": "127.0.0.1", "realtime": False, "mount": mount,
+ROBOTS = ("franka", "ur")
+
+
+def robot_section(mount: Any, robot: str = "franka") -> dict[str, Any]:
+    # the UR's servo stream keeps its setpoints under max_linear_speed / max_angular_speed: the teach's spiral
+    # (SPIRAL, about 0.1 m/s) needs more than the defaults (0.05 m/s, 0.25 rad/s)
+    vendor = {"franka": {"realtime": False},
+              "ur": {"frequency_hz": 500, "max_linear_speed": 0.2, "max_angular_speed": 1.0}}[robot]
+    return {"type": robot, "host": "127.0.0.1", **vendor, "mount": mount,
             "camera": {"type": "realsense", "image_hw": [480, 640], "fps": 30, "settle_frames": 0}}
 
 
@@ -102,7 +109,7 @@ def _off(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:
 
 def rehearse(out: Path, *, poses: int = 8, seed: int = 0, latency_s: float = 0.012,
              run_overrides: list[str] | tuple[str, ...] = (), spiral: dict[str, Any] | None = None,
-             log: Callable[[str], None] = print) -> dict[str, Any]:
+             robot: str = "franka", log: Callable[[str], None] = print) -> dict[str, Any]:
     """The six steps on one fresh cell; returns what each produced (also OUT/summary.json). Raises SystemExit
     with the step's exit code when a step fails."""
     from vgmvs.calibration.procedure import load_hand_eye
@@ -112,7 +119,8 @@ def rehearse(out: Path, *, poses: int = 8, seed: int = 0, latency_s: float = 0.0
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    summary: dict[str, Any] = {"latency_ms": latency_s * 1000.0, "seed": seed, "run_overrides": list(run_overrides)}
+    summary: dict[str, Any] = {"robot": robot, "latency_ms": latency_s * 1000.0, "seed": seed,
+                               "run_overrides": list(run_overrides)}
 
     def step(name: str, argv: list[str], quiet: bool = False) -> str:
         t0 = time.perf_counter()
@@ -129,13 +137,13 @@ def rehearse(out: Path, *, poses: int = 8, seed: int = 0, latency_s: float = 0.0
             raise SystemExit(code)
         return text
 
-    cell = build_cell(latency_s)
+    cell = build_cell(latency_s, robot=robot)
     arm = cell.arm
     nominal = _pose(arm.T_e_c)
     try:
         with cell.install():
             arm.reset(board_view_pose(cell))  # 1-2. jogged above the board
-            check = _write(out / "check.yaml", {"robot": robot_section(nominal)})
+            check = _write(out / "check.yaml", {"robot": robot_section(nominal, robot)})
             log("$ vgmvs robot check check.yaml --frames 5 --json")
             report = json.loads(step("robot check", ["robot", "check", str(check), "--frames", "5", "--json"],
                                      quiet=True))
@@ -145,7 +153,7 @@ def rehearse(out: Path, *, poses: int = 8, seed: int = 0, latency_s: float = 0.0
 
             hand_eye = out / "hand_eye.yaml"
             cal = _write(out / "hand_eye_config.yaml", {
-                "robot": {**robot_section(nominal), "reset_speed": 0.05},
+                "robot": {**robot_section(nominal, robot), "reset_speed": 0.05},
                 "board": BOARD,
                 "plan": {"poses": poses, "spares": 4, "start": "current", "tilt_deg": [12.0, 30.0], "rings": 3,
                          "roll_deg": 20.0, "image_region": [[0.04, 0.04], [0.96, 0.56]], "settle_s": 0.2},
@@ -163,7 +171,7 @@ def rehearse(out: Path, *, poses: int = 8, seed: int = 0, latency_s: float = 0.0
 
             arm.reset(cell.scene.target_ee_pose())  # 3. jogged to the slot
             taught = out / "taught"
-            teach = _write(out / "teach.yaml", {"robot": robot_section(str(hand_eye)),
+            teach = _write(out / "teach.yaml", {"robot": robot_section(str(hand_eye), robot),
                                                 "spiral": {**SPIRAL, **(spiral or {})},
                                                 "capture": {"control_hz": 100, "progress": False}})
             log("$ vgmvs teach teach.yaml --out taught --now --collect")
@@ -177,7 +185,7 @@ def rehearse(out: Path, *, poses: int = 8, seed: int = 0, latency_s: float = 0.0
                            "--out", str(taught / "sim3.json")])
 
             run = _write(out / "run.yaml", {
-                "robot": robot_section(str(hand_eye)), "scene": {"type": "taught", "path": str(taught)},
+                "robot": robot_section(str(hand_eye), robot), "scene": {"type": "taught", "path": str(taught)},
                 "estimator": ESTIMATOR, "adapter": {"type": "sim3", "path": str(taught / "sim3.json")},
                 "controller": {"type": "pbvs"}, "loop": {"rate_hz": 30, "timeout_s": 10},
                 "trial": {"perturbation": "small", "seed": seed}, "record": {"plot": False}})
@@ -203,6 +211,9 @@ def rehearse(out: Path, *, poses: int = 8, seed: int = 0, latency_s: float = 0.0
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], allow_abbrev=False)
     ap.add_argument("--out", required=True, help="folder for every step's configs and files")
+    ap.add_argument("--robot", choices=ROBOTS, default="franka",
+                    help="the arm's plugin: franka (a stand-in of franky.Robot) or ur (stand-ins of ur_rtde's "
+                         "RTDEControlInterface, RTDEReceiveInterface and DashboardClient); default franka")
     ap.add_argument("--poses", type=int, default=8, help="hand-eye poses (default 8)")
     ap.add_argument("--seed", type=int, default=0, help="the run's trial seed (its start pose; default 0)")
     ap.add_argument("--latency-ms", type=float, default=12.0, help="exposure to delivery of a frame (default 12)")
@@ -211,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     try:
         s = rehearse(Path(args.out), poses=args.poses, seed=args.seed, latency_s=args.latency_ms / 1000.0,
-                     run_overrides=args.overrides)
+                     run_overrides=args.overrides, robot=args.robot)
     except SystemExit as exc:
         return int(exc.code or 1)
     r, (t_mm, r_deg) = s["run"], s["final_vs_taught_mm_deg"]

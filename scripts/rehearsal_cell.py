@@ -7,31 +7,54 @@ D405's 480x640 mode: each frame is rendered at its exposure time, stamped in ``g
 delivered ``latency_s`` later. Everything else (the plugins, the safety layer, the loop) is what a real cell
 runs; only the vendor's network is missing.
 
+The ``ur`` plugin talks to ``rtde_control.RTDEControlInterface``, ``rtde_receive.RTDEReceiveInterface`` and
+``dashboard_client.DashboardClient``; here those three are replaced by :class:`CellRTDEControl`,
+:class:`CellRTDEReceive` and :class:`CellDashboard` on the same PyBullet arm (:class:`CellUR`, the controller box).
+
 The clock is simulated and shared: the plugins' ``arm.CLOCK``, the realsense plugin's epoch clock and the
-PyBullet arm's time advance together, only when the code under test sleeps or waits for a frame.
+PyBullet arm's time advance together, only when the code under test sleeps or waits for a frame. While the ur
+plugin's servo thread runs, the time passes in that thread's ``waitPeriod`` and only while the main thread sleeps
+(:class:`CellClock`); the physics steps there, so no two threads ever call PyBullet at once.
 """
 
 from __future__ import annotations
 
 import contextlib
+import datetime
 import math
+import threading
 import types
 from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 
+from vgmvs.types import RobotError
+
 EPOCH0 = 1.7e9  # host epoch seconds at the cell's clock 0
 
 
 class CellClock:
-    """Simulated seconds; ``sleep`` steps the PyBullet arm by whole physics steps (the remainder carries over)."""
+    """Simulated seconds; the time passing steps the PyBullet arm by whole physics steps (the remainder carries
+    over).
+
+    Alone, ``sleep`` advances the time. While a servo thread drives the clock (``drivers`` > 0: the ur plugin's
+    stream, through :meth:`CellRTDEControl.waitPeriod`), a sleep waits for :meth:`tick`, which passes at most one
+    RTDE period at a time, steps the physics under ``cond`` and only while the sleeper waits: the main thread's
+    PyBullet calls (renders, poses) and the servo thread's never overlap, and a run does the same however the
+    threads are scheduled. ``cond`` is also the lock of the fake controller's own PyBullet calls.
+    """
 
     def __init__(self, arm: Any) -> None:
         self.arm = arm
         self.t = 0.0
         self._dt = 1.0 / arm.config.physics_hz
         self._owed = 0.0
+        self.cond = threading.Condition()
+        self.drivers = 0  # connected CellRTDEControl interfaces
+        self.until: float | None = None  # the sleeping thread's wake-up time
+        self.before_step: Any = None  # called with the time about to pass, under cond (the UR box's servo)
+        self.on_fault: Any = None  # called with a RobotError of the arm's physics instead of raising it (UR box)
 
     def now(self) -> float:
         return self.t
@@ -39,12 +62,43 @@ class CellClock:
     def sleep(self, seconds: float) -> None:
         if seconds <= 0:
             return
-        self.t += seconds
-        self._owed += seconds
-        steps = math.floor(self._owed / self._dt + 1e-9)
-        if steps:
-            self._owed -= steps * self._dt
-            self.arm.advance(steps * self._dt)
+        with self.cond:
+            target = self.t + seconds
+            if not self.drivers:
+                self.advance(seconds)
+                return
+            self.until = target
+            self.cond.notify_all()
+            while self.t < target:
+                if not self.cond.wait(timeout=10.0):
+                    raise RuntimeError("the simulated clock stalled: no servo thread drives it")
+            self.until = None
+
+    def advance(self, seconds: float) -> None:
+        """Let ``seconds`` pass now, the arm stepping with them (the caller is the only one moving it)."""
+        with self.cond:
+            if self.before_step is not None:
+                self.before_step(seconds)
+            self.t += seconds
+            self._owed += seconds
+            steps = math.floor(self._owed / self._dt + 1e-9)
+            if steps:
+                self._owed -= steps * self._dt
+                try:
+                    self.arm.advance(steps * self._dt)
+                except RobotError as exc:
+                    if self.on_fault is None:
+                        raise
+                    self.on_fault(exc)
+            self.cond.notify_all()
+
+    def tick(self, period: float) -> None:
+        """Up to one period toward the sleeper's wake-up time, if a thread sleeps; else return soon."""
+        with self.cond:
+            if self.until is None or self.t >= self.until:
+                self.cond.wait(timeout=0.02)
+            if self.until is not None and self.t < self.until:
+                self.advance(min(period, self.until - self.t))
 
 
 class CellFranky:
@@ -70,8 +124,6 @@ class CellFranky:
         return f.RobotPose(f.Affine(np.ascontiguousarray(self.arm.ee_pose())))
 
     def move(self, motion, asynchronous=False, limit_rate=False, cutoff_frequency=100.0):
-        from vgmvs.types import RobotError
-
         goal = np.asarray(motion.target.pose.end_effector_pose.matrix, dtype=np.float64)
         try:
             self.arm.command(goal)  # the arm's own Cartesian limiter paces the motion
@@ -179,31 +231,242 @@ class CellCamera:
         return CellSyncer
 
 
+class CellUR:
+    """The UR controller box on the cell's PyBullet arm: what the three RTDE / dashboard fakes share.
+
+    ``servoL`` only keeps the setpoint (the servo thread calls it); the clock hands the newest one to the arm's
+    Cartesian limiter before a physics step, at most every ``command_period_s`` (:meth:`before_step`). A goal the
+    arm cannot take (IK, workspace, a
+    collision) is a protective stop, as the UR's own safety system would make it."""
+
+    def __init__(self, cell: Cell) -> None:
+        self.cell = cell
+        self.setpoint: np.ndarray | None = None
+        self.protective_stop = self.emergency_stop = False
+        self.connected = self.script_running = True
+        self.stop_reason: str | None = None
+        self.servo_calls = 0
+        # the newest setpoint goes to the arm's limiter every command_period_s (each goal costs a full IK solve)
+        self.command_period_s = 0.01
+        self._next_command = -math.inf
+        cell.clock.before_step, cell.clock.on_fault = self.before_step, self._protective
+
+    def before_step(self, seconds: float) -> None:
+        clock = self.cell.clock
+        if self.setpoint is None or self.protective_stop or clock.t < self._next_command:
+            return
+        try:
+            self.cell.arm.command(self.setpoint)
+        except RobotError as exc:
+            self._protective(exc)
+        self.setpoint, self._next_command = None, clock.t + self.command_period_s
+
+    def _protective(self, exc: Exception) -> None:
+        self.protective_stop, self.script_running, self.stop_reason = True, False, str(exc)
+
+    def hold(self) -> None:
+        """The arm stops where it is (servoStop; the main thread, under the clock's lock)."""
+        with self.cell.clock.cond:
+            self.setpoint = None
+            if not self.protective_stop:
+                self.cell.arm.command(self.cell.arm.ee_pose())
+
+
+def _ur_to_T(pose) -> np.ndarray:
+    from vgmvs import se3
+
+    p = np.asarray(pose, dtype=np.float64)
+    return se3.make(se3.rotvec_to_matrix(p[3:6]), p[:3])
+
+
+class CellRTDEControl:
+    """``rtde_control.RTDEControlInterface`` on the cell (the methods the ur plugin uses, with the SDK's
+    signatures)."""
+
+    box: CellUR  # set by Cell.install
+
+    def __init__(self, hostname, frequency=-1.0, flags=1, ur_cap_port=50002, rt_priority=0):
+        assert hostname == "127.0.0.1", "the rehearsal connects to nothing but 127.0.0.1"
+        self.box = type(self).box
+        self.clock = self.box.cell.clock
+        self.frequency = frequency if frequency > 0 else 500.0
+        with self.clock.cond:
+            self.clock.drivers += 1
+        self._connected = True
+        self.box.connected = True
+        self.box.script_running = not self.box.protective_stop  # the interface uploads its control script
+
+    def isConnected(self):
+        return self.box.connected
+
+    def reconnect(self):
+        self.box.connected = True
+        return True
+
+    def isProgramRunning(self):
+        return self.box.script_running
+
+    def reuploadScript(self):
+        self.box.script_running = not self.box.protective_stop
+        return self.box.script_running
+
+    def initPeriod(self):
+        return datetime.timedelta(seconds=self.clock.now())
+
+    def waitPeriod(self, arg0):
+        self.clock.tick(1.0 / self.frequency)
+
+    def servoL(self, arg0, arg1, arg2, arg3, arg4, arg5):
+        if self.box.protective_stop or not self.box.script_running:
+            return False
+        self.box.setpoint = _ur_to_T(arg0)
+        self.box.servo_calls += 1
+        return True
+
+    def servoStop(self, a=10.0):
+        self.box.hold()
+        return True
+
+    def moveL(self, pose, speed=0.25, acceleration=1.2, asynchronous=False):
+        """Blocking (the servo stream is stopped meanwhile), along the straight line through waypoints 5 mm /
+        1.5 deg apart that the arm's own limiter paces, each goal IK-checked from near the last (the UR's IK is
+        analytic); false when no waypoint ahead can be taken, or after 60 s."""
+        from vgmvs import se3
+
+        arm, goal, dt = self.box.cell.arm, _ur_to_T(pose), 0.002
+        T0 = arm.ee_pose()
+        d = se3.inv(T0) @ goal
+        n = max(1, math.ceil(se3.translation_norm(d) / 0.005), math.ceil(math.degrees(se3.angle(d)) / 1.5))
+        k = 0
+        for _ in range(int(60.0 / dt)):
+            near = se3.inv(arm.ee_pose()) @ (se3.interpolate(T0, goal, k / n) if k else T0)
+            if k < n and se3.translation_norm(near) < 0.002 and se3.angle(near) < math.radians(0.6):
+                for j in range(k + 1, n + 1):  # the next waypoint the arm can take
+                    try:
+                        with self.clock.cond:
+                            arm.command(goal if j == n else se3.interpolate(T0, goal, j / n))
+                    except RobotError:
+                        continue
+                    k = j
+                    break
+                else:
+                    return False  # the controller refuses a target it cannot reach
+            if k == n:
+                d = se3.inv(arm.ee_pose()) @ goal
+                if se3.translation_norm(d) < 2e-5 and se3.angle(d) < math.radians(0.005):
+                    return True
+            self.clock.advance(dt)
+            if self.box.protective_stop:
+                return False
+        return False
+
+    def stopScript(self):
+        self.box.script_running = False
+
+    def disconnect(self):
+        if self._connected:
+            self._connected = False
+            with self.clock.cond:
+                self.clock.drivers -= 1
+
+
+class CellRTDEReceive:
+    """``rtde_receive.RTDEReceiveInterface`` on the cell."""
+
+    box: CellUR
+
+    def __init__(self, hostname, frequency=-1.0, variables=(), verbose=False, use_upper_range_registers=False,
+                 rt_priority=0):
+        assert hostname == "127.0.0.1", "the rehearsal connects to nothing but 127.0.0.1"
+        self.box = type(self).box
+
+    def getActualTCPPose(self):
+        from vgmvs import se3
+
+        with self.box.cell.clock.cond:
+            T = self.box.cell.arm.ee_pose()
+        return [*map(float, T[:3, 3]), *map(float, se3.matrix_to_rotvec(T[:3, :3]))]
+
+    def isProtectiveStopped(self):
+        return self.box.protective_stop
+
+    def isEmergencyStopped(self):
+        return self.box.emergency_stop
+
+    def isConnected(self):
+        return self.box.connected
+
+    def reconnect(self):
+        self.box.connected = True
+        return True
+
+    def disconnect(self):
+        pass
+
+
+class CellDashboard:
+    """``dashboard_client.DashboardClient`` on the cell: unlocks a protective stop."""
+
+    box: CellUR
+
+    def __init__(self, hostname, port=29999, verbose=False):
+        assert hostname == "127.0.0.1", "the rehearsal connects to nothing but 127.0.0.1"
+        self.box = type(self).box
+
+    def connect(self, timeout_ms=2000):
+        pass
+
+    def closeSafetyPopup(self):
+        pass
+
+    def unlockProtectiveStop(self):
+        self.box.protective_stop = False
+        self.box.script_running = False  # the control script must be uploaded again
+
+    def disconnect(self):
+        pass
+
+
 class Cell:
     """One simulated cell: a PyBullet arm in a scene, its fake FCI and its software RealSense."""
 
-    def __init__(self, arm: Any, scene: Any | None = None, fps: int = 30, latency_s: float = 0.012) -> None:
-        self.arm, self.scene = arm, scene
+    def __init__(self, arm: Any, scene: Any | None = None, fps: int = 30, latency_s: float = 0.012,
+                 robot: str = "franka") -> None:
+        self.arm, self.scene, self.robot = arm, scene, robot
         self.clock = CellClock(arm)
         self.camera = CellCamera(self, fps, latency_s)
+        self.ur = CellUR(self) if robot == "ur" else None
 
     @contextlib.contextmanager
     def install(self) -> Iterator[Cell]:
-        """Route franky.Robot, the realsense device search, its syncer and its epoch clock to this cell (undone
-        on exit)."""
+        """Route the arm's connection classes (franky.Robot, or ur_rtde's three), the realsense device search, its
+        syncer and its epoch clock to this cell (undone on exit)."""
         from unittest import mock
 
-        import franky
         import pyrealsense2 as rs
         from vgmvs_hardware import arm as hw_arm
         from vgmvs_hardware import realsense
 
-        CellFranky.cell = self
         epoch = types.SimpleNamespace(time=lambda: EPOCH0 + self.clock.now(), monotonic=self.clock.now)
+        patches = [(hw_arm, "CLOCK", self.clock), (realsense, "find_device", lambda rs_, serial: self.camera.device),
+                   (rs, "syncer", self.camera.syncer_class()), (realsense, "time", epoch)]
+        if self.robot == "ur":
+            import dashboard_client
+            import rtde_control
+            import rtde_receive
+
+            for cls in (CellRTDEControl, CellRTDEReceive, CellDashboard):
+                cls.box = self.ur
+            patches += [(rtde_control, "RTDEControlInterface", CellRTDEControl),
+                        (rtde_receive, "RTDEReceiveInterface", CellRTDEReceive),
+                        (dashboard_client, "DashboardClient", CellDashboard)]
+        else:
+            import franky
+
+            CellFranky.cell = self
+            patches.append((franky, "Robot", CellFranky))
         with contextlib.ExitStack() as stack:
-            for owner, name, value in [(franky, "Robot", CellFranky), (hw_arm, "CLOCK", self.clock),
-                                       (realsense, "find_device", lambda rs_, serial: self.camera.device),
-                                       (rs, "syncer", self.camera.syncer_class()), (realsense, "time", epoch)]:
+            for owner, name, value in patches:
                 stack.enter_context(mock.patch.object(owner, name, value))
             yield self
 
