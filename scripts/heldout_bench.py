@@ -87,9 +87,9 @@ def main() -> None:
     ap.add_argument("--adapt", type=int, nargs="*", default=[0, 1],
                     help="which references of each task get the per-reference adaptation (collect + adapt)")
     ap.add_argument("--trials", type=int, default=5)
-    ap.add_argument("--finetune-config", default="configs/adapt/finetune_vggt_omega_small_standin.yaml",
+    ap.add_argument("--finetune-config", default="configs/adapt/finetune_standin_reference.yaml",
                     help="the fine-tune recipe run on each reference's spiral")
-    ap.add_argument("--thin", type=int, default=9, help="collect: keep every n-th frame of the 90 Hz spiral")
+    ap.add_argument("--thin", type=int, default=4, help="collect: keep every n-th frame of the 90 Hz spiral")
     args = ap.parse_args()
 
     from vgmvs_pretrain.config import ReferenceSpread
@@ -143,6 +143,8 @@ def main() -> None:
                     collect = yaml.safe_load((configs / "collect" / f"{task}.yaml").read_text())
                     collect["scene"] = {"type": "pybullet_scene", "path": str(scene_path)}
                     collect.setdefault("capture", {})["thin"] = args.thin
+                    # frames near the target and rotations about it (configs/adapt/finetune_standin_reference.yaml)
+                    collect["spiral"].update(pace="geometric", rotation_jitter_deg=4.0)
                     (out / "collect" / f"{name}.yaml").write_text(yaml.safe_dump(collect, sort_keys=False))
                     data = out / "data" / name
                     est = [f"--set estimator.checkpoint={MODELS[task]}", "--set estimator.anchored=true",
