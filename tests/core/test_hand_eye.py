@@ -205,3 +205,28 @@ def test_a_robot_mount_can_name_the_calibration_file(tmp_path, capsys):
     assert main(["validate", str(tmp_path / "bad.yaml")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "robot.mount" in err[0] and "missing_he.yaml" in err[0], err
+
+
+def test_a_robot_error_exits_with_the_runs_fault_code(tmp_path, monkeypatch, capsys):
+    """A robot error or safety stop during the calibration is exit 4 (vgmvs/exit_codes.py), the robot closed."""
+    import vgmvs.calibration.procedure as procedure
+    import vgmvs.runner as runner
+    from vgmvs.cli import main
+    from vgmvs.exit_codes import FAULT
+    from vgmvs.types import RobotError
+
+    closed = []
+
+    class Robot:
+        def close(self):
+            closed.append(True)
+
+    def calibrate(*args, **kwargs):
+        raise RobotError("the arm stopped", reason="protective_stop")
+
+    monkeypatch.setattr(runner, "build_world", lambda *args: (Robot(), None))
+    monkeypatch.setattr(procedure, "calibrate", calibrate)
+    out = tmp_path / "hand_eye.yaml"
+    assert main(["calibrate", "hand-eye", str(CONFIG), "--out", str(out)]) == FAULT
+    assert closed == [True] and not out.exists()
+    assert "robot_error: protective_stop: the arm stopped" in capsys.readouterr().err

@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 from vgmvs.calibration.config import METHODS
+from vgmvs.exit_codes import BAD_INPUT, DONE, FAULT, INTERRUPTED
 
 
 def register(subparsers) -> None:
@@ -20,7 +21,10 @@ def register(subparsers) -> None:
     h = sub.add_parser("hand-eye", help="solve the camera mount T_e_c from planned views of a ChArUco board",
                        description="Plan poses around a ChArUco board, detect it in each image, solve AX = XB "
                                    "(cv2.calibrateHandEye), refine on the reprojection error, and write T_e_c "
-                                   "with per-pose residuals as YAML (docs/hand_eye.md).")
+                                   "with per-pose residuals as YAML (docs/hand_eye.md).",
+                       epilog=f"exit codes: {DONE} the mount written, {FAULT} a safety stop or robot error (at the "
+                              f"start pose, or a stop; poses that fail are skipped), {BAD_INPUT} bad config or "
+                              f"arguments, {INTERRUPTED} interrupted (Ctrl-C)")
     h.add_argument("config", help="hand-eye config (YAML), e.g. configs/calibrate/hand_eye_panda.yaml, or a bundled "
                    "config's name (calibrate/hand_eye_panda)")
     h.add_argument("--poses", type=int, default=None, metavar="N",
@@ -76,7 +80,7 @@ def cmd_hand_eye(args: argparse.Namespace) -> int:
     except RobotError as exc:  # at the start pose, or a safety stop (poses that fail are skipped, not raised)
         print(f"error: {exc.describe() if exc.reason == 'safety' else 'robot_error: ' + exc.describe()}",
               file=sys.stderr)
-        return 1
+        return FAULT  # the run's code for a safety stop or a robot error (vgmvs/exit_codes.py)
     finally:
         robot.close()
     doc = report(cal)
@@ -89,7 +93,7 @@ def cmd_hand_eye(args: argparse.Namespace) -> int:
         print(format_report(doc))
         print(f"wrote {out}; use it as a robot's mount: {out}, the fine-tune's train.T_e_c_init: {out} or "
               f"vgmvs adapt's T_e_c: {out}")
-    return 0
+    return DONE
 
 
 def cmd_board(args: argparse.Namespace) -> int:
