@@ -25,6 +25,21 @@ def to_jsonable(value: Any) -> Any:
     return value
 
 
+def read_json_document(path: Path, fmt: str, what: str) -> dict[str, Any]:
+    """The JSON file ``path`` whose ``format`` field is ``fmt`` (a ``what``: "sim3 file", "anchor file"); a
+    one-line ConfigError when it is not valid JSON or of another format."""
+    from vgmvs.config import ConfigError
+
+    try:
+        doc = json.loads(Path(path).read_text())
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"{path}: not a {what} (invalid JSON: {exc})") from None
+    if not isinstance(doc, dict) or doc.get("format") != fmt:
+        found = doc.get("format") if isinstance(doc, dict) else None
+        raise ConfigError(f"{path}: not a {what} (format {found!r}, expected {fmt!r})")
+    return doc
+
+
 def write_steps_csv(records: list[StepRecord], path: Path) -> None:
     rows = [r.as_row() for r in records]
     with open(path, "w", newline="") as f:

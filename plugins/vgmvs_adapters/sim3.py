@@ -206,12 +206,9 @@ class Sim3Adapter(MetricAdapter):
         if not p.is_file():
             raise FileNotFoundError(
                 f"{p}: sim3 file not found; fit one with `vgmvs adapt CONFIG --dataset DIR --out {p}`")
-        try:
-            doc = json.loads(p.read_text())
-        except json.JSONDecodeError as exc:
-            raise ConfigError(f"{p}: not a sim3 file (invalid JSON: {exc})") from None
-        if doc.get("format") != FORMAT:
-            raise ConfigError(f"{p}: not a sim3 file (format {doc.get('format')!r}, expected {FORMAT!r})")
+        from vgmvs.outputs import read_json_document
+
+        doc = read_json_document(p, FORMAT, "sim3 file")
         s, R = float(doc["s"]), np.asarray(doc["R"], dtype=np.float64)
         if not (s > 0 and R.shape == (3, 3) and np.allclose(R @ R.T, np.eye(3), atol=1e-6)
                 and np.linalg.det(R) > 0):

@@ -28,6 +28,7 @@ import numpy as np
 
 from vgmvs import se3
 from vgmvs.config import ConfigError
+from vgmvs.outputs import read_json_document
 from vgmvs.types import Frame, RelativePose
 
 FORMAT = "vgmvs-anchor/1"
@@ -103,12 +104,7 @@ def read_anchor(path: Path) -> Anchor:
 
     if not path.is_file():
         raise ConfigError(f"{path}: anchor file not found; record one with `vgmvs vggt anchor RUN_CONFIG`")
-    try:
-        doc = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"{path}: not an anchor file (invalid JSON: {exc})") from None
-    if doc.get("format") != FORMAT:
-        raise ConfigError(f"{path}: not an anchor file (format {doc.get('format')!r}, expected {FORMAT!r})")
+    doc = read_json_document(path, FORMAT, "anchor file")
     image = path.parent / doc["image"]
     bgr = cv2.imread(str(image), cv2.IMREAD_COLOR)
     if bgr is None:

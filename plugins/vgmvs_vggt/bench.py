@@ -237,39 +237,36 @@ def bench(
     }
 
 
+def _step_line(label: str, t: dict[str, float], note: str) -> str:
+    """One timed step path of the report: its label, latency figures and a note in brackets."""
+    return (f"  servo step, {label:<17} median {t['median_ms']:.2f} ms  p90 {t['p90_ms']:.2f} ms "
+            f"({1000.0 / t['median_ms']:.1f} Hz)  min {t['min_ms']:.2f}  cpu {t['cpu_median_ms']:.2f} ms  ({note})")
+
+
 def format_report(r: dict[str, Any]) -> str:
     c, u = r["step_cached"], r["pair_uncached"]
     weights = f", {r['checkpoint']}" if r.get("checkpoint") else ", random weights"
     lines = [
         f"preset {r['preset']} ({r['variant']}, {r['parameters'] / 1e6:.2f} M params{weights}), input "
         f"{r['input_hw'][0]}x{r['input_hw'][1]} -> model {r['model_hw'][0]}x{r['model_hw'][1]}, {r['iters']} iters",
-        f"  servo step, reference cached: median {c['median_ms']:.2f} ms  p90 {c['p90_ms']:.2f} ms "
-        f"({1000.0 / c['median_ms']:.1f} Hz)  min {c['min_ms']:.2f}  cpu {c['cpu_median_ms']:.2f} ms  "
-        f"({r.get('step_path', 'modules')} step)",
+        _step_line("reference cached:", c, f"{r.get('step_path', 'modules')} step"),
     ]
     m = r.get("step_modules")
     if m is not None:
         ratio = r["plain_over_modules"]
-        lines.append(
-            f"  servo step, module path:      median {m['median_ms']:.2f} ms  p90 {m['p90_ms']:.2f} ms "
-            f"({1000.0 / m['median_ms']:.1f} Hz)  min {m['min_ms']:.2f}  cpu {m['cpu_median_ms']:.2f} ms  "
-            f"(fused_step: false, timed interleaved)")
+        lines.append(_step_line("module path:", m, "fused_step: false, timed interleaved"))
         on = f"{r['compared_views']} views of {r['images']}" if r.get("images") else "random images"
         lines.append(f"  step / module-path step: median x{ratio['median_ms']:.3f}, cpu x{ratio['cpu_median_ms']:.3f}; "
                      f"pose (T_c_c0 entries) differs by {r['max_abs_diff_vs_modules']:.2e} at most on {on}")
     s = r.get("step_symmetric")
     if s is not None:
-        lines.append(
-            f"  servo step, symmetric:        median {s['median_ms']:.2f} ms  p90 {s['p90_ms']:.2f} ms "
-            f"({1000.0 / s['median_ms']:.1f} Hz)  min {s['min_ms']:.2f}  cpu {s['cpu_median_ms']:.2f} ms  "
-            f"(x{r['symmetric_over_plain']:.2f} the plain step, timed interleaved with it)")
+        lines.append(_step_line("symmetric:", s, f"x{r['symmetric_over_plain']:.2f} the plain step, timed "
+                                "interleaved with it"))
     a = r.get("step_anchored")
     if a is not None:
         ratio = r["anchored_over_plain"]
-        lines.append(
-            f"  servo step, anchored:         median {a['median_ms']:.2f} ms  p90 {a['p90_ms']:.2f} ms "
-            f"({1000.0 / a['median_ms']:.1f} Hz)  min {a['min_ms']:.2f}  cpu {a['cpu_median_ms']:.2f} ms  "
-            f"(x{ratio['median_ms']:.3f} the plain step, cpu x{ratio['cpu_median_ms']:.3f}; timed interleaved)")
+        lines.append(_step_line("anchored:", a, f"x{ratio['median_ms']:.3f} the plain step, cpu "
+                                f"x{ratio['cpu_median_ms']:.3f}; timed interleaved"))
     if u is not None:
         lines += [
             f"  uncached pair:                median {u['median_ms']:.2f} ms  p90 {u['p90_ms']:.2f} ms  "

@@ -92,3 +92,22 @@ def read_head(path: Path) -> dict:
     from safetensors.torch import load_file
 
     return load_file(str(path))
+
+
+def held_out_t_error_mm(estimator, adapter, data: Path, val_fraction: float = 0.25, val_block: int = 3) -> float:
+    """Mean translation error (mm, TCP frame) of the adapted estimator on the dataset's held-out images, as the
+    fine-tune's validation computes it (the same split)."""
+    from vgmvs_adapters.pairs import dataset_frame, split_indices
+
+    from vgmvs.dataset import SceneDataset
+
+    ds = SceneDataset(data)
+    split = split_indices(len(ds), ds.reference_index, val_fraction, val_block, 0)
+    estimator.set_reference(dataset_frame(ds, ds.reference_index))
+    errs = []
+    for i in split.val:
+        r = adapter.apply(estimator.estimate(dataset_frame(ds, int(i))))
+        assert r.metric
+        T_e_e0 = adapter.T_e_c @ r.T_c_c0 @ se3.inv(adapter.T_e_c)
+        errs.append(np.linalg.norm(T_e_e0[:3, 3] - ds.label_T_ei_e0(int(i))[:3, 3]) * 1000)
+    return float(np.mean(errs))

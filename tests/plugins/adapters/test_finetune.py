@@ -8,7 +8,7 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from adapters_helpers import adapt_cli, finetune_config, read_head, write_dataset  # noqa: E402
+from adapters_helpers import adapt_cli, finetune_config, held_out_t_error_mm, read_head, write_dataset  # noqa: E402
 from vgmvs_adapters.finetune import FinetuneAdapter, read_artifact_meta  # noqa: E402
 from vgmvs_adapters.finetune_config import FinetuneConfig  # noqa: E402
 from vgmvs_adapters.pairs import dataset_frame, split_indices  # noqa: E402
@@ -115,16 +115,7 @@ def test_adapter_loads_artifact_into_estimator(tmp_path, data):
         torch.testing.assert_close(v, head[f"camera_head.{k}"], atol=0, rtol=0)
     assert any(not torch.equal(before[k], v) for k, v in est.model.camera_head.state_dict().items())
 
-    ds = SceneDataset(data)
-    split = split_indices(len(ds), ds.reference_index, 0.25, 3, 0)
-    est.set_reference(dataset_frame(ds, ds.reference_index))
-    errs = []
-    for i in split.val:
-        r = ad.apply(est.estimate(dataset_frame(ds, int(i))))
-        assert r.metric
-        T_e_e0 = ad.T_e_c @ r.T_c_c0 @ se3.inv(ad.T_e_c)
-        errs.append(np.linalg.norm(T_e_e0[:3, 3] - ds.label_T_ei_e0(int(i))[:3, 3]) * 1000)
-    assert np.mean(errs) == pytest.approx(meta["val"]["val_t_mm_mean"], abs=1e-3)
+    assert held_out_t_error_mm(est, ad, data) == pytest.approx(meta["val"]["val_t_mm_mean"], abs=1e-3)
 
     wrong = VggtOmegaEstimator(VggtOmegaConfig(preset="vggt_omega_tiny", allow_random_weights=True, device="cpu",
                                                long_side=64))

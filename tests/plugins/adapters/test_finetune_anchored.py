@@ -6,15 +6,13 @@ import yaml
 
 torch = pytest.importorskip("torch")
 
-from adapters_helpers import adapt_cli, finetune_config, read_head, write_dataset  # noqa: E402
+from adapters_helpers import adapt_cli, finetune_config, held_out_t_error_mm, read_head, write_dataset  # noqa: E402
 from vgmvs_adapters.finetune import FinetuneAdapter, read_artifact_meta  # noqa: E402
 from vgmvs_adapters.finetune_config import FinetuneConfig  # noqa: E402
-from vgmvs_adapters.pairs import dataset_frame, split_indices  # noqa: E402
 from vgmvs_vggt.anchor import Anchor, write_anchor  # noqa: E402
 from vgmvs_vggt.estimator import VggtOmegaEstimator  # noqa: E402
 from vgmvs_vggt.estimator_config import VggtOmegaConfig  # noqa: E402
 
-from vgmvs import se3  # noqa: E402
 from vgmvs.dataset import SceneDataset  # noqa: E402
 
 
@@ -71,15 +69,7 @@ def test_the_anchored_estimator_reproduces_the_trainers_held_out_error(tmp_path,
     ad = FinetuneAdapter(FinetuneConfig(path=str(out)))
     est = _estimator(anchor)
     ad.attach(est)
-    ds = SceneDataset(data)
-    split = split_indices(len(ds), ds.reference_index, 0.25, 3, 0)
-    est.set_reference(dataset_frame(ds, ds.reference_index))
-    errs = []
-    for i in split.val:
-        r = ad.apply(est.estimate(dataset_frame(ds, int(i))))
-        T_e_e0 = ad.T_e_c @ r.T_c_c0 @ se3.inv(ad.T_e_c)
-        errs.append(np.linalg.norm(T_e_e0[:3, 3] - ds.label_T_ei_e0(int(i))[:3, 3]) * 1000)
-    assert np.mean(errs) == pytest.approx(meta["val"]["val_t_mm_mean"], abs=1e-3)
+    assert held_out_t_error_mm(est, ad, data) == pytest.approx(meta["val"]["val_t_mm_mean"], abs=1e-3)
     with pytest.raises(ValueError, match="anchored"):  # a head trained on composed readings, a plain estimator
         FinetuneAdapter(FinetuneConfig(path=str(out))).attach(_estimator())
 
