@@ -10,6 +10,8 @@ runs; only the vendor's network is missing.
 The ``ur`` plugin talks to ``rtde_control.RTDEControlInterface``, ``rtde_receive.RTDEReceiveInterface`` and
 ``dashboard_client.DashboardClient``; here those three are replaced by :class:`CellRTDEControl`,
 :class:`CellRTDEReceive` and :class:`CellDashboard` on the same PyBullet arm (:class:`CellUR`, the controller box).
+What these stand-ins share with the hardware tests' fakes (the clock's threading, the UR connections' state) is in
+``vgmvs_hardware.simulated``.
 
 The clock is simulated and shared: the plugins' ``arm.CLOCK``, the realsense plugin's epoch clock and the
 PyBullet arm's time advance together, only when the code under test sleeps or waits for a frame. While the ur
@@ -20,23 +22,22 @@ plugin's servo thread runs, the time passes in that thread's ``waitPeriod`` and 
 from __future__ import annotations
 
 import contextlib
-import datetime
 import math
-import threading
 import types
 from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
+from vgmvs_hardware import simulated
 
 from vgmvs.types import RobotError
 
 EPOCH0 = 1.7e9  # host epoch seconds at the cell's clock 0
 
 
-class CellClock:
-    """Simulated seconds; the time passing steps the PyBullet arm by whole physics steps (the remainder carries
-    over).
+class CellClock(simulated.SimulatedClock):
+    """Simulated seconds from 0; the time passing steps the PyBullet arm by whole physics steps (the remainder
+    carries over).
 
     Alone, ``sleep`` advances the time. While a servo thread drives the clock (``drivers`` > 0: the ur plugin's
     stream, through :meth:`CellRTDEControl.waitPeriod`), a sleep waits for :meth:`tick`, which passes at most one
@@ -46,40 +47,19 @@ class CellClock:
     """
 
     def __init__(self, arm: Any) -> None:
+        super().__init__(0.0)
         self.arm = arm
-        self.t = 0.0
         self._dt = 1.0 / arm.config.physics_hz
         self._owed = 0.0
-        self.cond = threading.Condition()
-        self.drivers = 0  # connected CellRTDEControl interfaces
-        self.until: float | None = None  # the sleeping thread's wake-up time
         self.before_step: Any = None  # called with the time about to pass, under cond (the UR box's servo)
         self.on_fault: Any = None  # called with a RobotError of the arm's physics instead of raising it (UR box)
-
-    def now(self) -> float:
-        return self.t
-
-    def sleep(self, seconds: float) -> None:
-        if seconds <= 0:
-            return
-        with self.cond:
-            target = self.t + seconds
-            if not self.drivers:
-                self.advance(seconds)
-                return
-            self.until = target
-            self.cond.notify_all()
-            while self.t < target:
-                if not self.cond.wait(timeout=10.0):
-                    raise RuntimeError("the simulated clock stalled: no servo thread drives it")
-            self.until = None
 
     def advance(self, seconds: float) -> None:
         """Let ``seconds`` pass now, the arm stepping with them (the caller is the only one moving it)."""
         with self.cond:
             if self.before_step is not None:
                 self.before_step(seconds)
-            self.t += seconds
+            super().advance(seconds)
             self._owed += seconds
             steps = math.floor(self._owed / self._dt + 1e-9)
             if steps:
@@ -90,15 +70,10 @@ class CellClock:
                     if self.on_fault is None:
                         raise
                     self.on_fault(exc)
-            self.cond.notify_all()
 
-    def tick(self, period: float) -> None:
-        """Up to one period toward the sleeper's wake-up time, if a thread sleeps; else return soon."""
-        with self.cond:
-            if self.until is None or self.t >= self.until:
-                self.cond.wait(timeout=0.02)
-            if self.until is not None and self.t < self.until:
-                self.advance(min(period, self.until - self.t))
+    def tick_seconds(self, period: float) -> float:
+        """Up to the sleeper's wake-up time."""
+        return min(period, self.until - self.t)
 
 
 class CellFranky:
@@ -110,11 +85,11 @@ class CellFranky:
                  default_force_threshold=30.0, controller_mode=None, realtime_config=None, **kalman):
         import franky
 
-        assert fci_hostname == "127.0.0.1", "the rehearsal connects to nothing but 127.0.0.1"
+        simulated.check_host(fci_hostname)
         self._franky = franky
         self.arm = self.cell.arm
-        self.translation_velocity_limit = _Limit(self.arm.config.max_linear_speed)
-        self.rotation_velocity_limit = _Limit(self.arm.config.max_angular_speed)
+        self.translation_velocity_limit = simulated.Limit(self.arm.config.max_linear_speed)
+        self.rotation_velocity_limit = simulated.Limit(self.arm.config.max_angular_speed)
         self.has_errors = False
         self._goal: np.ndarray | None = None
 
@@ -160,17 +135,6 @@ class CellFranky:
     def stop(self):
         self._goal = None
         self.arm.command(self.arm.ee_pose())
-
-
-class _Limit:
-    def __init__(self, value: float) -> None:
-        self.value = value
-
-    def get(self) -> float:
-        return self.value
-
-    def set(self, value: float) -> None:
-        self.value = float(value)
 
 
 class CellCamera:
@@ -231,19 +195,18 @@ class CellCamera:
         return CellSyncer
 
 
-class CellUR:
-    """The UR controller box on the cell's PyBullet arm: what the three RTDE / dashboard fakes share.
+class CellUR(simulated.URBox):
+    """The UR controller box on the cell's PyBullet arm: what the three RTDE / dashboard stand-ins share.
 
     ``servoL`` only keeps the setpoint (the servo thread calls it); the clock hands the newest one to the arm's
     Cartesian limiter before a physics step, at most every ``command_period_s`` (:meth:`before_step`). A goal the
-    arm cannot take (IK, workspace, a
-    collision) is a protective stop, as the UR's own safety system would make it."""
+    arm cannot take (IK, workspace, a collision) is a protective stop, as the UR's own safety system would make
+    it."""
 
     def __init__(self, cell: Cell) -> None:
+        super().__init__(cell.clock)
         self.cell = cell
         self.setpoint: np.ndarray | None = None
-        self.protective_stop = self.emergency_stop = False
-        self.connected = self.script_running = True
         self.stop_reason: str | None = None
         self.servo_calls = 0
         # the newest setpoint goes to the arm's limiter every command_period_s (each goal costs a full IK solve)
@@ -271,57 +234,29 @@ class CellUR:
             if not self.protective_stop:
                 self.cell.arm.command(self.cell.arm.ee_pose())
 
-
-def _ur_to_T(pose) -> np.ndarray:
-    from vgmvs import se3
-
-    p = np.asarray(pose, dtype=np.float64)
-    return se3.make(se3.rotvec_to_matrix(p[3:6]), p[:3])
+    def tcp(self) -> np.ndarray:
+        with self.cell.clock.cond:
+            return self.cell.arm.ee_pose()
 
 
-class CellRTDEControl:
+class CellRTDEControl(simulated.SimulatedRTDEControl):
     """``rtde_control.RTDEControlInterface`` on the cell (the methods the ur plugin uses, with the SDK's
     signatures)."""
 
     box: CellUR  # set by Cell.install
 
     def __init__(self, hostname, frequency=-1.0, flags=1, ur_cap_port=50002, rt_priority=0):
-        assert hostname == "127.0.0.1", "the rehearsal connects to nothing but 127.0.0.1"
-        self.box = type(self).box
-        self.clock = self.box.cell.clock
-        self.frequency = frequency if frequency > 0 else 500.0
-        with self.clock.cond:
-            self.clock.drivers += 1
-        self._connected = True
+        super().__init__(hostname, frequency, flags, ur_cap_port, rt_priority)
         self.box.connected = True
         self.box.script_running = not self.box.protective_stop  # the interface uploads its control script
-
-    def isConnected(self):
-        return self.box.connected
-
-    def reconnect(self):
-        self.box.connected = True
-        return True
-
-    def isProgramRunning(self):
-        return self.box.script_running
 
     def reuploadScript(self):
         self.box.script_running = not self.box.protective_stop
         return self.box.script_running
 
-    def initPeriod(self):
-        return datetime.timedelta(seconds=self.clock.now())
-
-    def waitPeriod(self, arg0):
-        self.clock.tick(1.0 / self.frequency)
-
-    def servoL(self, arg0, arg1, arg2, arg3, arg4, arg5):
-        if self.box.protective_stop or not self.box.script_running:
-            return False
-        self.box.setpoint = _ur_to_T(arg0)
+    def _servo(self, pose, params: tuple) -> None:
+        self.box.setpoint = simulated.ur_pose_to_T(pose)
         self.box.servo_calls += 1
-        return True
 
     def servoStop(self, a=10.0):
         self.box.hold()
@@ -333,7 +268,7 @@ class CellRTDEControl:
         analytic); false when no waypoint ahead can be taken, or after 60 s."""
         from vgmvs import se3
 
-        arm, goal, dt = self.box.cell.arm, _ur_to_T(pose), 0.002
+        clock, arm, goal, dt = self.box.clock, self.box.cell.arm, simulated.ur_pose_to_T(pose), 0.002
         T0 = arm.ee_pose()
         d = se3.inv(T0) @ goal
         n = max(1, math.ceil(se3.translation_norm(d) / 0.005), math.ceil(math.degrees(se3.angle(d)) / 1.5))
@@ -343,7 +278,7 @@ class CellRTDEControl:
             if k < n and se3.translation_norm(near) < 0.002 and se3.angle(near) < math.radians(0.6):
                 for j in range(k + 1, n + 1):  # the next waypoint the arm can take
                     try:
-                        with self.clock.cond:
+                        with clock.cond:
                             arm.command(goal if j == n else se3.interpolate(T0, goal, j / n))
                     except RobotError:
                         continue
@@ -355,76 +290,22 @@ class CellRTDEControl:
                 d = se3.inv(arm.ee_pose()) @ goal
                 if se3.translation_norm(d) < 2e-5 and se3.angle(d) < math.radians(0.005):
                     return True
-            self.clock.advance(dt)
+            clock.advance(dt)
             if self.box.protective_stop:
                 return False
         return False
 
-    def stopScript(self):
-        self.box.script_running = False
 
-    def disconnect(self):
-        if self._connected:
-            self._connected = False
-            with self.clock.cond:
-                self.clock.drivers -= 1
-
-
-class CellRTDEReceive:
+class CellRTDEReceive(simulated.SimulatedRTDEReceive):
     """``rtde_receive.RTDEReceiveInterface`` on the cell."""
 
     box: CellUR
 
-    def __init__(self, hostname, frequency=-1.0, variables=(), verbose=False, use_upper_range_registers=False,
-                 rt_priority=0):
-        assert hostname == "127.0.0.1", "the rehearsal connects to nothing but 127.0.0.1"
-        self.box = type(self).box
 
-    def getActualTCPPose(self):
-        from vgmvs import se3
-
-        with self.box.cell.clock.cond:
-            T = self.box.cell.arm.ee_pose()
-        return [*map(float, T[:3, 3]), *map(float, se3.matrix_to_rotvec(T[:3, :3]))]
-
-    def isProtectiveStopped(self):
-        return self.box.protective_stop
-
-    def isEmergencyStopped(self):
-        return self.box.emergency_stop
-
-    def isConnected(self):
-        return self.box.connected
-
-    def reconnect(self):
-        self.box.connected = True
-        return True
-
-    def disconnect(self):
-        pass
-
-
-class CellDashboard:
+class CellDashboard(simulated.SimulatedDashboard):
     """``dashboard_client.DashboardClient`` on the cell: unlocks a protective stop."""
 
     box: CellUR
-
-    def __init__(self, hostname, port=29999, verbose=False):
-        assert hostname == "127.0.0.1", "the rehearsal connects to nothing but 127.0.0.1"
-        self.box = type(self).box
-
-    def connect(self, timeout_ms=2000):
-        pass
-
-    def closeSafetyPopup(self):
-        pass
-
-    def unlockProtectiveStop(self):
-        self.box.protective_stop = False
-        self.box.script_running = False  # the control script must be uploaded again
-
-    def disconnect(self):
-        pass
 
 
 class Cell:

@@ -5,6 +5,7 @@ output in docs/real_robot.md)."""
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import threading
 from pathlib import Path
@@ -62,38 +63,42 @@ def ur_cell():
         cell.arm.close()
 
 
-def _robot(cell, registry):
+@contextlib.contextmanager
+def _ur_robot(cell, registry):
+    """The ur plugin's robot on the installed cell, reset to where the arm stands (yielded with it); closed on
+    exit."""
+    start = cell.arm.ee_pose()
     section = rehearsal.robot_section(rehearsal._pose(cell.arm.T_e_c), "ur")
     cfg = parse_run_config({"scene": {"type": "kinematic_scene"}, "estimator": {"type": "oracle"},
                             "robot": section})
     r = resolve_component("robot", cfg.robot, registry, "test.yaml")
-    return r.entry.cls(r.config)
+    with cell.install():
+        robot = r.entry.cls(r.config)
+        try:
+            robot.reset(start)
+            yield robot, start
+        finally:
+            robot.close()
 
 
 def test_the_servo_thread_moves_the_pybullet_arm_while_the_loop_sleeps(ur_cell, registry):
     cell, watch = ur_cell
-    start = cell.arm.ee_pose()
-    with cell.install():
-        robot = _robot(cell, registry)
-        try:
-            robot.reset(start)
-            np.testing.assert_allclose(robot.ee_pose(), cell.arm.ee_pose(), atol=1e-9)
-            goal = start @ se3.make(t=np.array([0.01, -0.005, 0.0]))
-            t0 = robot.time()
-            frames = []
-            for _ in range(30):  # one second of a 30 Hz loop: capture, command, pace
-                frames.append(robot.capture())
-                robot.command(goal)
-                robot.advance(1 / 30)
-            # 30 ticks of 1/30 s, after the first frame's wait for its exposure and delivery (12 ms)
-            assert 1.0 - 1e-6 <= robot.time() - t0 <= 1.0 + 1 / 30 + 0.012 + 1e-6
-            d = se3.inv(robot.ee_pose()) @ goal
-            assert se3.translation_norm(d) < 1e-4 and se3.angle(d) < 1e-3
-            # a frame per tick at the camera's 30 Hz (the first tick, started from the reset, skips one exposure)
-            stamps = np.diff([f.timestamp for f in frames])
-            np.testing.assert_allclose(stamps[1:], 1 / 30, atol=1e-6)
-        finally:
-            robot.close()
+    with _ur_robot(cell, registry) as (robot, start):
+        np.testing.assert_allclose(robot.ee_pose(), cell.arm.ee_pose(), atol=1e-9)
+        goal = start @ se3.make(t=np.array([0.01, -0.005, 0.0]))
+        t0 = robot.time()
+        frames = []
+        for _ in range(30):  # one second of a 30 Hz loop: capture, command, pace
+            frames.append(robot.capture())
+            robot.command(goal)
+            robot.advance(1 / 30)
+        # 30 ticks of 1/30 s, after the first frame's wait for its exposure and delivery (12 ms)
+        assert 1.0 - 1e-6 <= robot.time() - t0 <= 1.0 + 1 / 30 + 0.012 + 1e-6
+        d = se3.inv(robot.ee_pose()) @ goal
+        assert se3.translation_norm(d) < 1e-4 and se3.angle(d) < 1e-3
+        # a frame per tick at the camera's 30 Hz (the first tick, started from the reset, skips one exposure)
+        stamps = np.diff([f.timestamp for f in frames])
+        np.testing.assert_allclose(stamps[1:], 1 / 30, atol=1e-6)
     assert cell.ur.servo_calls > 100  # the plugin's servoL stream, not a blocking move, took the arm there
     assert "vgmvs-ur-servo" in watch.stepped_by  # the physics stepped in the servo thread's waitPeriod ...
     assert watch.overlaps == 0  # ... and never while the main thread called PyBullet
@@ -101,37 +106,25 @@ def test_the_servo_thread_moves_the_pybullet_arm_while_the_loop_sleeps(ur_cell, 
 
 def test_a_protective_stop_is_the_plugins_reason_and_reset_unlocks_it(ur_cell, registry):
     cell, _ = ur_cell
-    start = cell.arm.ee_pose()
-    with cell.install():
-        robot = _robot(cell, registry)
-        try:
-            robot.reset(start)
-            cell.ur.protective_stop = True  # what an unreachable setpoint or a collision makes on the cell
-            with pytest.raises(RobotError) as err:
-                robot.advance(1 / 30)
-            assert err.value.reason == "protective_stop"
-            robot.reset(start)  # dashboard unlock, the control script uploaded again, moveL
-            assert not cell.ur.protective_stop and cell.ur.script_running
-            robot.command(start @ se3.make(t=np.array([0.0, 0.0, 0.002])))
-            robot.advance(0.2)
-            assert se3.translation_norm(se3.inv(start) @ robot.ee_pose()) > 1e-3
-        finally:
-            robot.close()
+    with _ur_robot(cell, registry) as (robot, start):
+        cell.ur.protective_stop = True  # what an unreachable setpoint or a collision makes on the cell
+        with pytest.raises(RobotError) as err:
+            robot.advance(1 / 30)
+        assert err.value.reason == "protective_stop"
+        robot.reset(start)  # dashboard unlock, the control script uploaded again, moveL
+        assert not cell.ur.protective_stop and cell.ur.script_running
+        robot.command(start @ se3.make(t=np.array([0.0, 0.0, 0.002])))
+        robot.advance(0.2)
+        assert se3.translation_norm(se3.inv(start) @ robot.ee_pose()) > 1e-3
 
 
 def test_a_goal_the_arm_cannot_take_is_a_protective_stop(ur_cell, registry):
     cell, _ = ur_cell
-    start = cell.arm.ee_pose()
-    with cell.install():
-        robot = _robot(cell, registry)
-        try:
-            robot.reset(start)
-            far = start @ se3.make(t=np.array([0.0, 0.0, -1.5]))  # 1.5 m up the tool axis: out of reach
-            with pytest.raises(RobotError) as err:
-                for _ in range(100):
-                    robot.command(far)
-                    robot.advance(1 / 30)
-            assert err.value.reason == "protective_stop"
-            assert cell.ur.stop_reason
-        finally:
-            robot.close()
+    with _ur_robot(cell, registry) as (robot, start):
+        far = start @ se3.make(t=np.array([0.0, 0.0, -1.5]))  # 1.5 m up the tool axis: out of reach
+        with pytest.raises(RobotError) as err:
+            for _ in range(100):
+                robot.command(far)
+                robot.advance(1 / 30)
+        assert err.value.reason == "protective_stop"
+        assert cell.ur.stop_reason

@@ -1,5 +1,6 @@
 """Fakes of the vendor connections, with the SDKs' own signatures (test_fake_signatures checks them against the
-installed franky and ur_rtde), on a simulated clock that the plugins' CLOCK shares.
+installed franky and ur_rtde), on a simulated clock that the plugins' CLOCK shares. What they share with the
+rehearsal's cell (scripts/rehearsal_cell.py) is in vgmvs_hardware.simulated.
 
 Only the classes that open a network connection are faked (``franky.Robot``, ``rtde_control.RTDEControlInterface``,
 ``rtde_receive.RTDEReceiveInterface``, ``dashboard_client.DashboardClient``); franky's data types (Affine,
@@ -9,11 +10,20 @@ target at the speed limits as the clock advances.
 
 from __future__ import annotations
 
-import datetime
 import threading
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict
+from vgmvs_hardware.simulated import (
+    Limit,
+    SimulatedClock,
+    SimulatedDashboard,
+    SimulatedRTDEControl,
+    SimulatedRTDEReceive,
+    URBox,
+    check_host,
+    ur_pose_to_T,
+)
 
 from vgmvs import se3
 from vgmvs.interfaces import Camera
@@ -22,52 +32,12 @@ from vgmvs.types import Frame
 HOME = se3.make(se3.rotvec_to_matrix(np.array([np.pi, 0.0, 0.0])), np.array([0.45, 0.0, 0.35]))
 
 
-class SimClock:
-    """Simulated seconds, shared by the plugins (arm.CLOCK) and the fakes.
-
-    Alone, ``sleep`` advances the time. While a fake UR controller drives it (the ur plugin's servo thread in
-    ``waitPeriod``), time passes only while the test's thread sleeps, one RTDE period per ``waitPeriod``, so a run
-    does the same on every machine however the threads are scheduled.
-    """
+class SimClock(SimulatedClock):
+    """Simulated seconds from 1000 s, shared by the plugins (arm.CLOCK) and the fakes (a tick passes a whole RTDE
+    period)."""
 
     def __init__(self) -> None:
-        self.t = 1000.0
-        self.cond = threading.Condition()
-        self.drivers = 0  # connected fake UR controllers
-        self.until: float | None = None  # the sleeping thread's wake-up time
-
-    def now(self) -> float:
-        return self.t
-
-    def sleep(self, seconds: float) -> None:
-        if seconds <= 0:
-            return
-        with self.cond:
-            target = self.t + seconds
-            if not self.drivers:
-                self.t = target
-                return
-            self.until = target
-            self.cond.notify_all()
-            while self.t < target:  # no tolerance: a sleep shorter than round-off still takes a period
-                if not self.cond.wait(timeout=10.0):
-                    raise RuntimeError("the simulated clock stalled: no servo thread drives it")
-            self.until = None
-
-    def advance(self, seconds: float) -> None:
-        """Time a blocking vendor move (moveL) takes."""
-        with self.cond:
-            self.t += max(0.0, seconds)
-            self.cond.notify_all()
-
-    def tick(self, period: float) -> None:
-        """One RTDE period, if a thread waits for time to pass; else return soon (the caller may be stopping)."""
-        with self.cond:
-            if self.until is None or self.t >= self.until:
-                self.cond.wait(timeout=0.02)
-            if self.until is not None and self.t < self.until:
-                self.t += period
-                self.cond.notify_all()
+        super().__init__(1000.0)
 
 
 class KinematicArm:
@@ -98,17 +68,7 @@ class KinematicArm:
 
 
 # ----------------------------------------------------------------------------------------------------- franky
-class FakeLimit:
-    """franky.DoubleDynamicsLimit: get / set."""
-
-    def __init__(self, value: float) -> None:
-        self.value = value
-
-    def get(self) -> float:
-        return self.value
-
-    def set(self, value: float) -> None:
-        self.value = float(value)
+FakeLimit = Limit  # franky.DoubleDynamicsLimit
 
 
 class FakeFrankyRobot:
@@ -123,7 +83,7 @@ class FakeFrankyRobot:
                  kalman_control_process_var=1.0, kalman_q_obs_var=0.01, kalman_dq_obs_var=0.1,
                  kalman_q_d_obs_var=0.0001, kalman_dq_d_obs_var=0.0001, kalman_ddq_d_obs_var=0.0001,
                  kalman_control_adaptation_rate=0.1):
-        assert fci_hostname == "127.0.0.1", "tests connect to nothing but 127.0.0.1"
+        check_host(fci_hostname)
         self.fci_hostname = fci_hostname
         self.init_kwargs = {"relative_dynamics_factor": relative_dynamics_factor,
                             "default_torque_threshold": default_torque_threshold,
@@ -194,67 +154,33 @@ class FakeFrankyRobot:
 
 
 # ---------------------------------------------------------------------------------------------------- ur_rtde
-class URController:
-    """The controller box both RTDE interfaces and the dashboard talk to."""
+class URController(URBox):
+    """The controller box both RTDE interfaces and the dashboard talk to, on a kinematic arm."""
 
     def __init__(self, clock: SimClock) -> None:
-        self.clock = clock
+        super().__init__(clock)
         self.arm = KinematicArm(clock)
-        self.protective_stop = False
-        self.emergency_stop = False
-        self.connected = True
-        self.script_running = True
         self.servo: list[tuple[float, list[float], tuple]] = []  # (time, pose, (speed, acc, t, lookahead, gain))
         self.movel: list[tuple[list[float], float, float]] = []
-        self.unlocks = 0
         self.uploads = 0
 
-
-def _vec_to_T(pose) -> np.ndarray:
-    p = np.asarray(pose, dtype=np.float64)
-    return se3.make(se3.rotvec_to_matrix(p[3:]), p[:3])
+    def tcp(self) -> np.ndarray:
+        return self.arm.step()
 
 
-class FakeRTDEControl:
+class FakeRTDEControl(SimulatedRTDEControl):
     box: URController  # set by the fixture
-
-    def __init__(self, hostname, frequency=-1.0, flags=1, ur_cap_port=50002, rt_priority=0):
-        assert hostname == "127.0.0.1", "tests connect to nothing but 127.0.0.1"
-        self.box = type(self).box  # kept: the close at a test's teardown may come after the fixture's undo
-        self.frequency = frequency if frequency > 0 else 500.0
-        with self.box.clock.cond:
-            self.box.clock.drivers += 1
-        self._connected = True
-
-    def isConnected(self):
-        return self.box.connected
-
-    def reconnect(self):
-        self.box.connected = True
-        return True
-
-    def isProgramRunning(self):
-        return self.box.script_running
 
     def reuploadScript(self):
         self.box.uploads += 1
         self.box.script_running = True
         return True
 
-    def initPeriod(self):
-        return datetime.timedelta(seconds=self.box.clock.now())
-
-    def waitPeriod(self, arg0):
-        self.box.clock.tick(1.0 / self.frequency)
-
-    def servoL(self, arg0, arg1, arg2, arg3, arg4, arg5):
-        if self.box.protective_stop or not self.box.script_running:
-            return False
-        self.box.servo.append((self.box.clock.now(), list(arg0), (arg1, arg2, arg3, arg4, arg5)))
+    def _servo(self, pose, params: tuple) -> None:
+        self.box.servo.append((self.box.clock.now(), list(pose), params))
         self.box.arm.step()
-        self.box.arm.target = _vec_to_T(arg0)
+        self.box.arm.target = ur_pose_to_T(pose)
         self.box.arm.v, self.box.arm.w = 10.0, 20.0  # servo tracking: the setpoints themselves are rate-limited
-        return True
 
     def servoStop(self, a=10.0):
         self.box.arm.target = self.box.arm.step().copy()
@@ -263,70 +189,19 @@ class FakeRTDEControl:
     def moveL(self, pose, speed=0.25, acceleration=1.2, asynchronous=False):
         self.box.movel.append((list(pose), speed, acceleration))
         self.box.arm.step()
-        self.box.arm.target = _vec_to_T(pose)
+        self.box.arm.target = ur_pose_to_T(pose)
         self.box.arm.v = speed
         while not self.box.arm.reached():
             self.box.clock.advance(0.002)
         return True
 
-    def stopScript(self):
-        self.box.script_running = False
 
-    def disconnect(self):
-        if self._connected:
-            self._connected = False
-            with self.box.clock.cond:
-                self.box.clock.drivers -= 1
-
-
-class FakeRTDEReceive:
+class FakeRTDEReceive(SimulatedRTDEReceive):
     box: URController
 
-    def __init__(self, hostname, frequency=-1.0, variables=(), verbose=False, use_upper_range_registers=False,
-                 rt_priority=0):
-        assert hostname == "127.0.0.1", "tests connect to nothing but 127.0.0.1"
-        self.box = type(self).box
 
-    def getActualTCPPose(self):
-        T = self.box.arm.step()
-        return [*T[:3, 3], *se3.matrix_to_rotvec(T[:3, :3])]
-
-    def isProtectiveStopped(self):
-        return self.box.protective_stop
-
-    def isEmergencyStopped(self):
-        return self.box.emergency_stop
-
-    def isConnected(self):
-        return self.box.connected
-
-    def reconnect(self):
-        self.box.connected = True
-        return True
-
-    def disconnect(self):
-        pass
-
-
-class FakeDashboardClient:
+class FakeDashboardClient(SimulatedDashboard):
     box: URController
-
-    def __init__(self, hostname, port=29999, verbose=False):
-        assert hostname == "127.0.0.1", "tests connect to nothing but 127.0.0.1"
-
-    def connect(self, timeout_ms=2000):
-        pass
-
-    def closeSafetyPopup(self):
-        pass
-
-    def unlockProtectiveStop(self):
-        self.box.unlocks += 1
-        self.box.protective_stop = False
-        self.box.script_running = False  # a protective stop ends the control script: it must be uploaded again
-
-    def disconnect(self):
-        pass
 
 
 # ----------------------------------------------------------------------------------------------------- camera
