@@ -15,7 +15,7 @@ A loop converges near R where both gains are near 1 (the paper's stopping rule s
 ``docs/stand_in.md``).
 
     python scripts/anchored_response.py SCENE.yaml [SCENE.yaml ...] --task ram_insertion [--adapter finetune|sim3]
-        [--adapter-path FILE] [--json OUT]
+        [--adapter-path FILE] [--set KEY=VALUE ...] [--json OUT]
 """
 
 from __future__ import annotations
@@ -48,7 +48,8 @@ def _twist(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return T[:3, 3], se3.matrix_to_rotvec(T[:3, :3])
 
 
-def probe(run_config: str, scene_path: str | None, adapter: str, adapter_path: str | None) -> dict:
+def probe(run_config: str, scene_path: str | None, adapter: str, adapter_path: str | None,
+          extra: list[str] = ()) -> dict:
     from vgmvs.config import load_run_config
     from vgmvs.runner import build_components
 
@@ -57,7 +58,7 @@ def probe(run_config: str, scene_path: str | None, adapter: str, adapter_path: s
         overrides += [f"scene.path={scene_path}", "scene.name=null"]
     if adapter_path is not None:
         overrides.append(f"adapter.path={adapter_path}")
-    cfg = load_run_config(run_config, overrides)
+    cfg = load_run_config(run_config, [*overrides, *extra])
     parts = build_components(cfg)
     try:
         T_e_c = parts.adapter.T_e_c if parts.adapter.T_e_c is not None else parts.robot.T_e_c
@@ -101,6 +102,8 @@ def main() -> None:
     ap.add_argument("--task", required=True, help="the task whose run config, model and anchor are used")
     ap.add_argument("--adapter", default="finetune", choices=["finetune", "sim3"])
     ap.add_argument("--adapter-path", default=None, help="default: the task's shipped artifact")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a field of the task's run config, e.g. estimator.checkpoint=M")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     from vgmvs.resources import folder
@@ -111,7 +114,7 @@ def main() -> None:
     rows = []
     print(f"{'scene':<28} {'R from A (true)':>17} {'read R err':>15} {'gain t':>22} {'gain R':>22} {'|err|':>14}")
     for scene in args.scenes or [None]:
-        r = probe(run_config, scene, args.adapter, args.adapter_path)
+        r = probe(run_config, scene, args.adapter, args.adapter_path, args.set)
         rows.append(r)
         gt, gR = np.array(r["gain_t"]), np.array(r["gain_R"])
         name = str(r["scene"]).rsplit("/", 1)[-1].removesuffix(".yaml")
