@@ -270,8 +270,15 @@ def _run_ray(todo: list[TrialSpec], out_dir: Path, reuse: str, finish: Callable[
             finish(record)
             submit()
     except BaseException:
-        for ref in pending:
-            ray.cancel(ref, force=True)
+        # a cluster this bench started ends with its workers in ray.shutdown() below; force-cancelling there
+        # races tasks finishing under the Ctrl-C and can abort the driver inside Ray ("Tried to complete task
+        # that was not pending", exit 1 instead of 130). On someone else's cluster, ask the tasks to stop.
+        if not started:
+            for ref in pending:
+                try:
+                    ray.cancel(ref)
+                except Exception:  # noqa: BLE001 - a task that already ended cannot be cancelled; nothing to do
+                    pass
         raise
     finally:
         if started:
