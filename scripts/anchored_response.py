@@ -67,7 +67,7 @@ def probe(run_config: str, scene_path: str | None, adapter: str, adapter_path: s
         reference = parts.robot.capture()
         parts.estimator.set_reference(reference)
         anchor_T_w_e = np.asarray(parts.estimator.anchor.meta["T_w_e"], dtype=np.float64)
-        ref_reading = parts.adapter.apply(parts.estimator._reference_reading).T_c_c0
+        ref_reading = parts.adapter.apply(parts.estimator.reference_reading).T_c_c0
         read_ee = T_e_c @ ref_reading @ se3.inv(T_e_c)
         true_ee = se3.inv(T_w_e0) @ anchor_T_w_e  # the anchor's TCP in R's TCP frame
         gains: dict[str, list[float]] = {"t": [], "R": []}

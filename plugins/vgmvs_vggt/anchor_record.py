@@ -21,21 +21,19 @@ from .anchor import Anchor, write_anchor
 def record_anchor(config_path: str | Path, out: str | Path, name: str | None = None,
                   overrides: list[str] | None = None) -> Path:
     """Capture the reference view of ``config_path``'s scene and robot; returns the anchor JSON's path."""
+    from vgmvs.runner import build_world
+
     cfg = load_run_config(config_path, overrides)
     registry = default_registry()
-    robot_r = resolve_component("robot", cfg.robot, registry, str(config_path))
-    scene_r = resolve_component("scene", cfg.scene, registry, str(config_path))
-    robot = robot_r.entry.cls(robot_r.config)
+    robot, scene = build_world(cfg.robot, cfg.scene, str(config_path), registry)
     try:
-        scene = scene_r.entry.cls(scene_r.config)
-        scene.build(robot)
         T_w_e0 = scene.target_ee_pose()
         frame = scene.reference_frame()
         if frame is None:
             robot.reset(T_w_e0)
             frame = robot.capture()
         meta = {
-            "scene": getattr(scene_r.config, "name", None) or getattr(scene_r.config, "path", None),
+            "scene": cfg.scene.model_dump().get("name") or cfg.scene.model_dump().get("path"),
             "T_w_e": T_w_e0,
             "T_e_c": robot.T_e_c,
             "T_e_c_true": getattr(robot, "T_e_c_true", None),  # simulation: the mount the image was rendered with

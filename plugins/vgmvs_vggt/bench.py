@@ -151,8 +151,9 @@ def bench(
         from .anchor import Anchor, write_anchor
 
         anchor_rgb = rng.integers(0, 256, size=frames[0].rgb.shape, dtype=np.uint8)
-        path = write_anchor(Path(tempfile.mkdtemp()), Anchor(name="bench", rgb=anchor_rgb, K=K, input_hw=None))
-        anc = cls(cfg.model_copy(update={"anchored": True, "anchor": str(path)}))
+        with tempfile.TemporaryDirectory() as tmp:  # the estimator reads the anchor's file at construction
+            path = write_anchor(Path(tmp), Anchor(name="bench", rgb=anchor_rgb, K=K, input_hw=None))
+            anc = cls(cfg.model_copy(update={"anchored": True, "anchor": str(path)}))
     sync = torch.cuda.synchronize if est.device.type == "cuda" else (lambda: None)
     compiled = compile_step(est, compile_mode, sync, compile_backend)
 

@@ -172,10 +172,17 @@ class VggtOmegaEstimator(Estimator):
             self._encode_reference(frame)
             return
         self.anchor.check_camera(frame)
-        if self._ref is None and self._fused is None:
-            self._encode_reference(self.anchor.frame())  # once: A is the same for every reference
+        self._encode_anchor()
         self._reference = frame
         self._reference_reading = self._read(frame)
+
+    @property
+    def reference_reading(self) -> RelativePose | None:
+        """Anchored: the reading of the reference against the anchor (T_R_A, unadapted); None otherwise."""
+        if self.anchor is not None and self._reference is not None and self._reference_reading is None:
+            self._encode_anchor()
+            self._reference_reading = self._read(self._reference)
+        return self._reference_reading
 
     def estimate(self, frame: Frame) -> RelativePose:
         if self.anchor is None:
@@ -184,11 +191,13 @@ class VggtOmegaEstimator(Estimator):
             raise EstimationError(f"{self.name}: call set_reference before estimate", reason="estimator_failed")
         from .anchor import compose
 
-        if self._ref is None and self._fused is None:  # a new aggregator dropped A's cache: encode it again
+        reference = self.reference_reading  # read again after a head swap: R reads differently now
+        return compose(self._read(frame), reference)
+
+    def _encode_anchor(self) -> None:
+        """Encode A unless it is cached (once for every reference; again after a new aggregator dropped it)."""
+        if self._ref is None and self._fused is None:
             self._encode_reference(self.anchor.frame())
-        if self._reference_reading is None:  # a new head: R reads differently now
-            self._reference_reading = self._read(self._reference)
-        return compose(self._read(frame), self._reference_reading)
 
     def _encode_reference(self, frame: Frame) -> None:
         """Cache the per-frame work of the first view of every pair (the reference, or the anchor)."""
