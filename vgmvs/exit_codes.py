@@ -24,12 +24,17 @@ EPILOG = (f"exit codes: {DONE} converged and the task done (or no task check; a 
           f"exception (the arm was stopped), {BAD_INPUT} bad config or arguments, {INTERRUPTED} interrupted (Ctrl-C)")
 
 
+def is_fault(reason: str) -> bool:
+    """A trial or command stopped by a fault (a safety stop, a robot error), not ended as an outcome."""
+    return reason.startswith("safety") or reason in FAULT_REASONS
+
+
 def run_exit_code(result: RunResult, dry_run: bool = False) -> int:
     """The exit code of one trial's result."""
     reason = result.reason
     if reason == "interrupted":
         return INTERRUPTED
-    if reason.startswith("safety") or reason in FAULT_REASONS:
+    if is_fault(reason):
         return FAULT
     if dry_run:  # the arm stands still, so a dry run ends by timeout: that is its normal end
         return DONE
@@ -52,7 +57,7 @@ TEACH_EPILOG = _collect_epilog("the target taught (with --collect: and the spira
 def robot_error_code(reason: str) -> int:
     """The exit code of a command ended by a RobotError with this ``reason``: a fault (safety stop, vendor reflex,
     lost link, camera), or a simulated arm's refusal ("collision", "unreachable", ...), an outcome."""
-    return FAULT if reason.startswith("safety") or reason in FAULT_REASONS else NOT_CONVERGED
+    return FAULT if is_fault(reason) else NOT_CONVERGED
 
 
 def collect_exit_code(status: str, at_limit: bool = False) -> int:
