@@ -160,35 +160,44 @@ class SafeRobot(Robot):
                    what: str = "command") -> tuple[float, float]:
         """Raise SafetyViolation unless the goal is inside every limit; return its step (mm, deg) from
         ``step_from`` (not checked when None). ``what`` names the goal in the message."""
+        problem, step = self.goal_problem(T_w_e_goal, step_from=step_from, what=what)
+        if problem is not None:
+            raise self._violation(problem)
+        return step
+
+    def goal_problem(self, T_w_e_goal: np.ndarray, *, step_from: np.ndarray | None = None,
+                     what: str = "command") -> tuple[str | None, tuple[float, float]]:
+        """(why the goal breaks a limit or None, its step (mm, deg) from ``step_from``), without stopping the arm:
+        a caller that draws goals (the views of ``vgmvs learn`` on a cell) skips a refused one instead."""
         c = self.config
         T = np.asarray(T_w_e_goal, dtype=np.float64)
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-            raise self._violation(f"{what} is not a finite (4, 4) pose")
+            return f"{what} is not a finite (4, 4) pose", (0.0, 0.0)
         p = T[:3, 3]
         for axis, value, lo, hi in zip("xyz", p, self.box_min, self.box_max):
             if value < lo or value > hi:
                 rel = f"{value:.3f} < {lo:.3f}" if value < lo else f"{value:.3f} > {hi:.3f}"
-                raise self._violation(f"{what} leaves the workspace box ({axis}={rel})")
+                return f"{what} leaves the workspace box ({axis}={rel})", (0.0, 0.0)
         T_e0_e = se3.inv(self.T_w_e0) @ T
         dist = se3.translation_norm(T_e0_e)
         if dist > c.max_distance_m:
-            raise self._violation(f"{what} is {dist:.3f} m from the target pose "
-                                  f"(limit safety.max_distance_m = {c.max_distance_m})")
+            return (f"{what} is {dist:.3f} m from the target pose (limit safety.max_distance_m = "
+                    f"{c.max_distance_m})"), (0.0, 0.0)
         ang = math.degrees(se3.angle(T_e0_e))
         if ang > c.max_angle_deg:
-            raise self._violation(f"{what} is turned {ang:.1f} deg from the target pose "
-                                  f"(limit safety.max_angle_deg = {c.max_angle_deg})")
+            return (f"{what} is turned {ang:.1f} deg from the target pose (limit safety.max_angle_deg = "
+                    f"{c.max_angle_deg})"), (0.0, 0.0)
         if step_from is None:
-            return 0.0, 0.0
+            return None, (0.0, 0.0)
         step = se3.inv(step_from) @ T
         step_mm, step_deg = se3.translation_norm(step) * 1000.0, math.degrees(se3.angle(step))
         if step_mm > c.max_step_t_mm:
-            raise self._violation(f"command steps {step_mm:.1f} mm from the current TCP pose "
-                                  f"(limit safety.max_step_t_mm = {c.max_step_t_mm})")
+            return (f"command steps {step_mm:.1f} mm from the current TCP pose "
+                    f"(limit safety.max_step_t_mm = {c.max_step_t_mm})"), (step_mm, step_deg)
         if step_deg > c.max_step_R_deg:
-            raise self._violation(f"command turns {step_deg:.2f} deg from the current TCP pose "
-                                  f"(limit safety.max_step_R_deg = {c.max_step_R_deg})")
-        return step_mm, step_deg
+            return (f"command turns {step_deg:.2f} deg from the current TCP pose "
+                    f"(limit safety.max_step_R_deg = {c.max_step_R_deg})"), (step_mm, step_deg)
+        return None, (step_mm, step_deg)
 
     def command(self, T_w_e_goal: np.ndarray) -> None:
         step_mm, step_deg = self.check_goal(T_w_e_goal, step_from=self.inner.ee_pose())
