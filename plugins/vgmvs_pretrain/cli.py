@@ -92,15 +92,15 @@ def cmd_eval(args) -> int:
     return 0
 
 
-def _stand_in_data(cfg, data_dir: Path, workers: int) -> dict:
+def stand_in_data(cfg, data_dir: Path, workers: int, progress: bool = True) -> dict:
     from vgmvs_pretrain.scene_data import generate
 
     report = {}
     if cfg.references is None or cfg.train.p_canonical > 0:  # else the tasks' own references are not trained on
-        report["train"] = generate(cfg.data, data_dir / "train", workers)
+        report["train"] = generate(cfg.data, data_dir / "train", workers, progress)
     val_cfg = cfg.data.model_copy(update={"seed": cfg.data.seed + VAL_SEED_OFFSET,
                                           "shards_per_task": cfg.val_shards_per_task})
-    report["val"] = generate(val_cfg, data_dir / "val", workers)
+    report["val"] = generate(val_cfg, data_dir / "val", workers, progress)
     if cfg.references is not None:
         from vgmvs_pretrain import reference_data
 
@@ -111,7 +111,7 @@ def _stand_in_data(cfg, data_dir: Path, workers: int) -> dict:
                                                            refs.val_shards_per_task, refs.seed + VAL_SEED_OFFSET,
                                                            workers)
     for name, extra in cfg.extra_data.items():  # same tasks as the main set, their own sampler settings
-        report[name] = generate(extra.model_copy(update={"tasks": cfg.data.tasks}), data_dir / name, workers)
+        report[name] = generate(extra.model_copy(update={"tasks": cfg.data.tasks}), data_dir / name, workers, progress)
     return report
 
 
@@ -119,7 +119,7 @@ def cmd_scene_data(args) -> int:
     from vgmvs_pretrain.config import load_stand_in_config
 
     cfg = load_stand_in_config(args.config, args.overrides)
-    report = _stand_in_data(cfg, Path(args.out) / "data", args.workers)
+    report = stand_in_data(cfg, Path(args.out) / "data", args.workers)
     for split, r in report.items():
         print(f"{split}: {r['views_rendered']} views rendered in {r['seconds']:.0f} s ({r['views_per_s']:.1f}/s)")
     return 0
@@ -136,7 +136,7 @@ def cmd_scene_train(args) -> int:
     dist = init_distributed(cfg.train.backend)  # under torchrun rank 0 renders, the others wait
     try:
         if dist.main:
-            _stand_in_data(cfg, out / "data", args.workers)
+            stand_in_data(cfg, out / "data", args.workers)
         dist.barrier()
         summary = train(cfg, out / "data", out)
         # rank 0 evaluates and saves after the last step; the others wait for it here, so no rank leaves
@@ -163,7 +163,7 @@ def cmd_scene_eval(args) -> int:
 
     cfg = load_stand_in_config(args.config, args.overrides)
     data_dir = Path(args.out) / "data"
-    _stand_in_data(cfg, data_dir, args.workers)
+    stand_in_data(cfg, data_dir, args.workers)
     val = [TaskViews(data_dir / "val" / name, cfg.val_shards_per_task, cfg.train.points) for name in cfg.data.tasks]
     if cfg.train.threads:
         torch.set_num_threads(cfg.train.threads)

@@ -113,7 +113,7 @@ def test_a_moved_target_view_at_the_reference_shows_the_object_where_the_referen
 
 
 def test_reference_sets_render_resume_and_train(tmp_path, monkeypatch, capsys):
-    from vgmvs_pretrain.cli import _stand_in_data
+    from vgmvs_pretrain.cli import stand_in_data
     from vgmvs_pretrain.reference_data import reference_file
     from vgmvs_pretrain.scene_train import train
 
@@ -126,12 +126,12 @@ def test_reference_sets_render_resume_and_train(tmp_path, monkeypatch, capsys):
         "train.p_view_pair=0.5"]
     cfg = load_stand_in_config("pretrain/vggt_omega_small_pairs", overrides)
     data = tmp_path / "data"
-    report = _stand_in_data(cfg, data, workers=1)
+    report = stand_in_data(cfg, data, workers=1)
     assert "train" not in report  # p_canonical 0: the task's own reference is not rendered for training
     assert report["references"]["views_rendered"] == 2 * 4 and report["val_references"]["views_rendered"] == 4
     first = reference_file(data / "references" / "ram_insertion", 0)
     stamp = first.stat().st_mtime_ns
-    assert _stand_in_data(cfg, data, workers=1)["references"]["views_rendered"] == 0  # resumed: nothing new
+    assert stand_in_data(cfg, data, workers=1)["references"]["views_rendered"] == 0  # resumed: nothing new
     assert first.stat().st_mtime_ns == stamp
     with np.load(first) as z:
         assert z["images"].shape == (3, 128, 160, 3) and z["depths"].shape == (3, 128, 160)
@@ -175,7 +175,7 @@ def test_a_reference_folder_refuses_shards_of_another_recipe(tmp_path):
 
 def test_on_loop_views_to_training_references_train_beside_the_clusters(tmp_path, monkeypatch, capsys):
     from vgmvs_pretrain import reference_dagger
-    from vgmvs_pretrain.cli import _stand_in_data
+    from vgmvs_pretrain.cli import stand_in_data
     from vgmvs_pretrain.reference_data import reference_file
     from vgmvs_pretrain.scene_train import train
 
@@ -188,7 +188,7 @@ def test_on_loop_views_to_training_references_train_beside_the_clusters(tmp_path
         "train.p_extra_references=0.5"]
     cfg = load_stand_in_config("pretrain/vggt_omega_small_pairs", overrides)
     data = tmp_path / "data"
-    _stand_in_data(cfg, data, workers=1)
+    stand_in_data(cfg, data, workers=1)
     with pytest.raises(FileNotFoundError, match="no on-loop reference shards"):
         train(cfg, data, tmp_path / "run", progress=False)
     weights = str(folder("models") / "vggt_omega_small_scenes" / "model.safetensors")
