@@ -505,7 +505,9 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     last_ckpt, last_eval = elapsed, elapsed
     if step == 0:
         log_eval()
+    # the bar counts seconds of training time; its float count is shown whole
     bar = tqdm(total=round(budget), initial=round(elapsed), desc="stand-in", unit="s",
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total_fmt} s [{elapsed}<{remaining}{postfix}]",
                disable=not (progress and dist.main))
     while elapsed < budget:
         t0 = time.perf_counter()
