@@ -38,6 +38,8 @@ import yaml
 from vgmvs.config import ConfigError
 
 LOG_FORMAT = "vgmvs-learn/1"
+# estimator options that belong to the run config's own model, not to the one learn trains
+_MODEL_FIELDS = {"checkpoint", "camera_head", "preset", "allow_random_weights", "seed", "anchored", "anchor"}
 
 
 class LearnStopped(Exception):
@@ -242,15 +244,15 @@ class Learn:
 
     # ------------------------------------------------------------------------------------------- configs
     def estimator(self, checkpoint: str, anchored: bool) -> dict[str, Any]:
-        """The output run's estimator: the run config's when it is a vggt_omega one, else the recipe's."""
+        """The output run's estimator: the recipe's, with the run config's own vggt_omega options over it (its
+        long_side, threads, symmetric, ...) but none that belong to its model (checkpoint, head, preset, anchor)."""
         own = self.run_data.get("estimator") or {}
-        base = own if own.get("type") == "vggt_omega" else self.recipe.estimator
-        est = {**copy.deepcopy(base), "checkpoint": checkpoint, "anchored": anchored}
-        est.pop("camera_head", None)  # a fine-tuned head of another model does not fit the new one
+        est = copy.deepcopy(self.recipe.estimator)
+        if own.get("type") == "vggt_omega":
+            est.update({k: copy.deepcopy(v) for k, v in own.items() if k not in _MODEL_FIELDS})
+        est.update(checkpoint=checkpoint, anchored=anchored)
         if anchored:
             est["anchor"] = self.name
-        else:
-            est.pop("anchor", None)
         return est
 
     def _write_yaml(self, name: str, data: dict[str, Any], head: str) -> Path:

@@ -29,7 +29,8 @@ def _description(path: Path) -> str:
 COMMANDS = {"": "vgmvs run / validate", "real": "vgmvs run / validate (a real arm)", "real_teach": "vgmvs teach",
             "collect": "vgmvs collect", "adapt": "vgmvs adapt", "bench": "vgmvs bench",
             "calibrate": "vgmvs calibrate hand-eye", "contact": "vgmvs contact-bench",
-            "long_horizon": "vgmvs long-horizon run / bench / demo", "pretrain": "vgmvs pretrain"}
+            "long_horizon": "vgmvs long-horizon run / bench / demo", "pretrain": "vgmvs pretrain",
+            "learn": "vgmvs learn --recipe"}
 
 
 def command_of(name: str) -> str:

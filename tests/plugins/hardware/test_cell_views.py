@@ -3,9 +3,11 @@ the franka fake and its fake camera (simulated clock, 127.0.0.1 only), and scene
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
-from fakes import HOME
+from fakes import HOME, FakeCamera
 
 from vgmvs import se3
 from vgmvs.config import parse_run_config, resolve_component
@@ -15,7 +17,7 @@ pytest.importorskip("franky")
 torch = pytest.importorskip("torch")
 
 MOUNT = {"position": [0.0, 0.05, 0.0], "quat_xyzw": [0.0, 0.0, 0.0, 1.0]}
-BOX_HALF_M = 0.04  # the cell's box about the target: the local views fit, most approach views (2-32 cm) do not
+BOX_HALF_M = 0.06  # the cell's box about the target: the local views fit, most approach views (2-32 cm) do not
 
 
 def _cell(hw_registry, tmp_path):
@@ -60,7 +62,7 @@ def test_the_arm_records_labelled_views_inside_the_box_and_scene_train_trains_on
         # a view outside the box is refused without a move and without stopping the arm
         rec = CellRecorder(robot, scene, _safety(), (48, 64), 0.05, 50)
         stops = sdk.stops
-        far = HOME @ se3.make(t=np.array([0.0, 0.0, -0.10])) @ robot.T_e_c  # 10 cm back: out of the 4 cm box
+        far = HOME @ se3.make(t=np.array([0.0, 0.0, -0.15])) @ robot.T_e_c  # 15 cm back: out of the 6 cm box
         assert "workspace box" in rec.refusal(far)
         assert len(sdk.moves) == moves_after and sdk.stops == stops
     finally:
@@ -89,3 +91,55 @@ def test_the_arm_records_labelled_views_inside_the_box_and_scene_train_trains_on
         eval_views=3, checkpoint_minutes=0.01, threads=1))
     summary = train(cfg, tmp_path / "data", tmp_path / "run", progress=False)
     assert summary["steps"] >= 1 and summary["train_views"] == 8 and (tmp_path / "run" / "model.safetensors").is_file()
+
+
+@pytest.mark.slow
+def test_vgmvs_learn_on_the_franka_fake_records_its_views_with_the_arm_and_writes_the_run(
+        fake_franky, hw_registry, monkeypatch, tmp_path, capsys):
+    """The whole command with a real arm in the run config (a taught target, the cell's safety box): the views
+    are recorded, not rendered, the drawn views outside the box refused; model, anchor, Sim(3) and run.yaml."""
+    import json
+
+    import yaml
+    from vgmvs_pretrain.checkpoint import write_weights
+    from vgmvs_vggt import build_model, init_random_weights, preset
+
+    from vgmvs import plugins
+    from vgmvs.cli import main
+
+    monkeypatch.setattr(plugins, "_DEFAULT", hw_registry)
+    robot, _ = _cell(hw_registry, tmp_path)
+    robot.close()
+    plain = FakeCamera.capture
+
+    def moving_capture(camera):  # the texture shifts with the arm (1 px/mm), so the Sim(3) fit has motion to read
+        frame = plain(camera)
+        d = np.rint((fake_franky.last.arm.step()[:3, 3] - HOME[:3, 3]) * 1000.0).astype(int)
+        frame.rgb = np.roll(frame.rgb, (d[0], d[1]), axis=(0, 1))
+        return frame
+
+    monkeypatch.setattr(FakeCamera, "capture", moving_capture)
+    init = tmp_path / "tiny.safetensors"
+    write_weights(init_random_weights(build_model(preset("vggt_omega_tiny")), seed=0).state_dict(), init,
+                  "vggt_omega_tiny", 0)
+    lo, hi = HOME[:3, 3] - BOX_HALF_M, HOME[:3, 3] + BOX_HALF_M
+    run = {"scene": {"type": "taught", "path": str(tmp_path / "taught")},
+           "robot": {"type": "franka", "host": "127.0.0.1", "mount": MOUNT, "camera": {"type": "fake_camera",
+                                                                                         "fps": 30}},
+           "estimator": {"type": "vggt_omega", "long_side": 64, "threads": 1},
+           "safety": {"workspace_min": lo.tolist(), "workspace_max": hi.tolist(), "max_distance_m": 0.1}}
+    (tmp_path / "run.yaml").write_text(yaml.safe_dump(run))
+    recipe = Path(__file__).resolve().parents[2] / "data" / "learn" / "tiny_recipe.yaml"  # 10 views, seconds
+    out = tmp_path / "learned"
+    rc = main(["learn", str(tmp_path / "run.yaml"), "--out", str(out), "--budget-min", "0.1", "--init", str(init),
+               "--recipe", str(recipe), "--no-progress"])
+    printed = capsys.readouterr()
+    assert rc == 0, printed.err
+    assert "a real cell: the arm records the views" in printed.out
+    views = json.loads((out / "views.json").read_text())[0]
+    assert views["recorded"] == 10 and views["refused"] > 0
+    assert all(np.all(m[1][:3, 3] >= lo - 1e-9) and np.all(m[1][:3, 3] <= hi + 1e-9)
+               for m in fake_franky.last.moves)  # the spiral's connection: its moves stayed inside too
+    for name in ("model.safetensors", "anchors/taught.json", "sim3.json", "run.yaml", "MODEL_CARD.md"):
+        assert (out / name).is_file(), name
+    assert "recorded by the arm behind the run config's safety limits: 10 views" in (out / "MODEL_CARD.md").read_text()

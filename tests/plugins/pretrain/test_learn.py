@@ -7,7 +7,6 @@ import json
 from pathlib import Path
 
 import pytest
-import yaml
 
 from vgmvs.config import ConfigError
 from vgmvs.resources import folder
@@ -115,21 +114,7 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
     assert not Path(out).exists()  # nothing was made
 
 
-TINY_RECIPE = {
-    "pretrain": {"data": {"seed": 0, "shards_per_task": 1, "views_per_shard": 4}, "val_shards_per_task": 1,
-                 "extra_data": {"orbit": {"seed": 1, "shards_per_task": 1, "views_per_shard": 2, "p_orbit": 0.7}},
-                 "train": {"init": None, "preset": "vggt_omega_tiny", "batch_size": 2, "warmup_steps": 1,
-                           "points": 16, "eval_views": 3, "checkpoint_minutes": 0.01, "eval_minutes": 0.01,
-                           "threads": 1, "p_rotation": 0.25}},
-    "workers": 1,
-    "estimator": {"type": "vggt_omega", "long_side": 64, "threads": 1},
-    "spiral": {"r_max_mm": 20, "length_mm": 40, "turns": 1, "duration_s": 0.5, "camera_fps": 30},
-    "capture": {"control_hz": 60},
-    "adapt": "adapt/sim3_vggt_omega_small",
-    "estimate": {"render_views_per_s": 10.0, "anchor_min": 0.0, "spiral_min": 0.0, "fit_min": 0.0},
-    "cell": {"pretrain": {"train": {"p_rotation": 0.0}}, "settle_s": 0.05, "max_draws_per_view": 20, "spiral": {},
-             "capture": {}, "estimate": {"s_per_view": 0.1}},
-}
+TINY_RECIPE = Path(__file__).resolve().parents[2] / "data" / "learn" / "tiny_recipe.yaml"  # 10 views, seconds
 
 
 @pytest.mark.slow
@@ -146,8 +131,7 @@ def test_learn_makes_a_servoable_model_folder_and_resumes_without_redoing_a_step
     init = tmp_path / "tiny.safetensors"
     write_weights(init_random_weights(build_model(preset("vggt_omega_tiny")), seed=0).state_dict(), init,
                   "vggt_omega_tiny", 0)
-    recipe = tmp_path / "recipe.yaml"
-    recipe.write_text(yaml.safe_dump(TINY_RECIPE))
+    recipe = TINY_RECIPE
     out = tmp_path / "peg"
     argv = ["learn", "peg_board_oracle", "--out", str(out), "--budget-min", "0.05", "--init", str(init),
             "--recipe", str(recipe), "--no-progress", "--set", "robot.camera.height=48",
