@@ -32,9 +32,14 @@ from pathlib import Path
 import numpy as np
 
 from vgmvs import se3
+from vgmvs.config import ConfigError
 from vgmvs.types import FrameError, RobotError
 
 FAR_M = 10.0  # the depth that stands for "no surface" in reference.npz (far beyond any cell)
+
+
+class ViewsRefused(RuntimeError):
+    """Too few of the drawn views are inside the limits for a shard (the box is small for the sampler's range)."""
 
 
 @dataclass
@@ -76,13 +81,13 @@ def reference_arrays(frame, T_w_c0: np.ndarray, look_at_w: np.ndarray, model_hw:
     else:
         standoff = float((se3.inv(T_w_c0) @ np.append(look_at_w, 1.0))[2])
         if not standoff > 0:
-            raise ValueError(f"the look-at point is {standoff:.3f} m along the reference camera's axis (behind it); "
-                             "teach the target with the camera facing it")
+            raise ConfigError(f"the look-at point is {standoff:.3f} m along the reference camera's axis (behind "
+                              "it); teach the target with the camera facing it")
         depth = np.full((h, w), standoff)
         scale_from = "standoff"
     scale = mean_point_distance(depth, K_in, FAR_M)
     if not math.isfinite(scale):
-        raise ValueError("the reference frame's depth has no valid pixel")
+        raise ConfigError("the reference frame's depth has no valid pixel; check the camera's depth stream")
     return {"image": resize_like_estimator(frame.rgb, model_hw), "depth": depth.astype(np.float32),
             "tool_mask": np.zeros((h, w), bool), "T_w_c0": T_w_c0, "K": K_in, "scale": scale,
             "look_at": np.asarray(look_at_w, dtype=np.float64), "far": FAR_M,
@@ -144,8 +149,8 @@ class CellRecorder:
             self.safe.advance(self.settle_s)
         frame = self._capture()
         if self._hw is not None and tuple(frame.hw) != self._hw:
-            raise ValueError(f"a view is {frame.hw[0]}x{frame.hw[1]}, the reference {self._hw[0]}x{self._hw[1]}; "
-                             "record the views with the camera that took the reference")
+            raise ConfigError(f"a view is {frame.hw[0]}x{frame.hw[1]}, the reference {self._hw[0]}x{self._hw[1]}; "
+                              "record the views with the camera that took the reference")
         T_w_e = frame.T_w_e if frame.T_w_e is not None else self.safe.ee_pose()  # the pose at exposure when known
         return resize_like_estimator(frame.rgb, self.model_hw), np.asarray(T_w_e, dtype=np.float64) @ self.T_e_c
 
@@ -166,8 +171,9 @@ class CellRecorder:
         draws, limit = 0, self.max_draws_per_view * cfg.views_per_shard
         while len(images) < cfg.views_per_shard:
             if draws >= limit:
-                raise ValueError(f"{draws} views drawn, {len(images)} of {cfg.views_per_shard} recordable "
-                                 f"(refused: {dict(self.report.refused)}); widen the safety box or draw nearer views")
+                raise ViewsRefused(f"{draws} views drawn, {len(images)} of {cfg.views_per_shard} recordable "
+                                   f"(refused: {dict(self.report.refused)}); widen the safety box or draw nearer "
+                                   "views (the recipe's cell.pretrain sampler ranges)")
             draws += 1
             T_w_c = sample_offset_view(self.T_w_c0, self.look_at, rng, cfg, scale)
             if T_w_c[2, 3] < cfg.min_camera_height_m:

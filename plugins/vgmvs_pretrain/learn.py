@@ -352,8 +352,9 @@ class Learn:
         views.write_text(json.dumps([*before, doc], indent=2) + "\n")  # one entry per run that made views
 
     def _record_views(self, cfg) -> dict:
+        from vgmvs.exit_codes import NOT_CONVERGED
         from vgmvs.runner import build_world
-        from vgmvs_pretrain.cell_views import record_view_sets
+        from vgmvs_pretrain.cell_views import ViewsRefused, record_view_sets
         from vgmvs_pretrain.learn_recipe import view_sets
 
         robot, scene = build_world(self.run.robot, self.run.scene, str(self.out / "source.yaml"), self.registry)
@@ -361,6 +362,8 @@ class Learn:
             report = record_view_sets(robot, scene, self.run.safety, view_sets(cfg), self.name, 0, self.out / "data",
                                       tuple(cfg.data.model_hw), self.recipe.cell.settle_s,
                                       self.recipe.cell.max_draws_per_view, progress=self.args.progress)
+        except ViewsRefused as exc:  # the views ended early, as a spiral the arm lost does
+            raise LearnStopped(f"views: {exc}", NOT_CONVERGED) from None
         finally:
             robot.close()
         doc = report.to_json()

@@ -25,9 +25,10 @@ def register(subparsers) -> None:
                     "and fit Sim(3) on it with the new model, and write DIR/run.yaml and DIR/MODEL_CARD.md. "
                     "See docs/new_scene.md.",
         epilog=f"exit codes: {DONE} the model and its run config written, {NOT_CONVERGED} the spiral ended early "
-               f"(the arm lost it, a simulated arm's refusal), {FAULT} a safety stop or robot error (the arm was "
-               f"stopped), {BAD_INPUT} bad config or arguments (nothing moved), {INTERRUPTED} interrupted (Ctrl-C); "
-               "what was made is kept: rerun with --resume to continue")
+               f"(the arm lost it, a simulated arm's refusal) or the safety limits refused nearly every drawn view, "
+               f"{FAULT} a safety stop or robot error (the arm was stopped), {BAD_INPUT} bad config or arguments "
+               f"(nothing moved), {INTERRUPTED} interrupted (Ctrl-C); what was made is kept: rerun with --resume to "
+               "continue")
     p.add_argument("config", help="run config whose scene, robot (its camera and mount), safety limits and loop to "
                    "use, or a bundled config's name (peg_board_oracle); on a cell: scene: {type: taught, ...}")
     p.add_argument("--out", required=True, help="the model folder: model.safetensors, anchors/, sim3.json, run.yaml, "

@@ -93,6 +93,24 @@ def test_the_arm_records_labelled_views_inside_the_box_and_scene_train_trains_on
     assert summary["steps"] >= 1 and summary["train_views"] == 8 and (tmp_path / "run" / "model.safetensors").is_file()
 
 
+def test_a_box_that_refuses_nearly_every_view_ends_the_shard_with_a_reason_not_a_clamp(fake_franky, hw_registry,
+                                                                                      tmp_path):
+    from vgmvs_pretrain.cell_views import CellRecorder, ViewsRefused
+    from vgmvs_pretrain.config import SceneDataConfig
+
+    robot, scene = _cell(hw_registry, tmp_path)
+    p = HOME[:3, 3]
+    try:
+        rec = CellRecorder(robot, scene, SafetyConfig(workspace_min=tuple(p - 1e-4), workspace_max=tuple(p + 1e-4)),
+                           (48, 64), 0.0, max_draws_per_view=3)
+        moves = len(fake_franky.last.moves)
+        with pytest.raises(ViewsRefused, match=r"12 views drawn, 0 of 4 recordable .*widen the safety box"):
+            rec.shard(SceneDataConfig(views_per_shard=4), np.random.default_rng(0), 0.15)
+        assert len(fake_franky.last.moves) == moves  # not one of them was commanded
+    finally:
+        robot.close()
+
+
 @pytest.mark.slow
 def test_vgmvs_learn_on_the_franka_fake_records_its_views_with_the_arm_and_writes_the_run(
         fake_franky, hw_registry, monkeypatch, tmp_path, capsys):
