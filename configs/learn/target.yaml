@@ -1,6 +1,7 @@
 # The recipe of `vgmvs learn`: the stand-in learns a new scene (or a new target in a known scene) from its own views.
 #   vgmvs learn configs/peg_board_oracle.yaml --out runs/learn/peg_board --budget-min 60
-# Every number of the command is in this file (docs/new_scene.md); `--set recipe.KEY=VALUE` overrides one, e.g.
+# Every number of the command is in this file (docs/new_scene.md; a scene-train field left out of `pretrain` takes
+# scene-train's default, as DIR/pretrain.yaml lists); `--set recipe.KEY=VALUE` overrides one, e.g.
 # `--set recipe.pretrain.train.lr=1e-4`. The recipe is the per-reference probe of docs/scene_map.md (the stand-in
 # retrained at a held-out reference, runs/heldout/pretrain_ref7.yaml): 6 + 2 orbit + 1 approach shards of 500 views
 # and 1 held-out shard, from the shipped stand-in.
@@ -48,6 +49,9 @@ pretrain:
     p_rotation: 0.25  # synthetic pure rotations of the wide reference render (simulation only)
     rot_weight: 0.5
     threads: 2
+    eval_minutes: 6.0  # the held-out curve's spacing (training minutes); each evaluation's time comes on top
+    eval_views: 1000
+    checkpoint_minutes: 3.0  # what an interrupted run loses at most
 
 workers: 2  # processes rendering the views (simulation)
 

@@ -312,7 +312,7 @@ class Learn:
             Step("spiral", f"the paper's spiral for the metric adapter, {self.out / 'spiral'}", self.spiral_done,
                  self.make_spiral),
             Step("train", f"the stand-in trained from {self.init}, {self.out / 'model.safetensors'}",
-                 (self.out / "model.safetensors").is_file, self.make_model),
+                 self.model_done, self.make_model),
             Step("fit", f"Sim(3) on the spiral with the new model, anchored, {self.out / 'sim3.json'}",
                  self.fit_done, self.make_fit),
         ]
@@ -384,6 +384,12 @@ class Learn:
         print(f"{summary.status}: {summary.n_frames}/{summary.n_planned} frames in {summary.path}")
         if summary.status != "complete":
             raise LearnStopped(f"spiral: {summary.status}", collect_exit_code(summary.status))
+
+    def model_done(self) -> bool:
+        from vgmvs.resources import safetensors_problem
+
+        weights = self.out / "model.safetensors"  # scene-train writes summary.json after the weights are complete
+        return (self.out / "summary.json").is_file() and weights.is_file() and safetensors_problem(weights) is None
 
     def make_model(self) -> None:
         from vgmvs_pretrain.learn_card import curve_table
