@@ -88,3 +88,4 @@ cell:
   capture: {control_hz: 100}  # the arms stream Cartesian goals at 100 Hz (configs/real/*_teach.yaml)
   estimate:
     s_per_view: 2.0  # PLACEHOLDER: seconds per recorded view on your cell (move + settle + capture); measure it
+    spiral_min: 3.0  # PLACEHOLDER: the spiral's 120 s sweep in real time and the moves to and from it; measure it

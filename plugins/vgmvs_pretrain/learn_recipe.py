@@ -36,6 +36,7 @@ class Estimate(_Strict):
 
 class CellEstimate(_Strict):
     s_per_view: float = Field(gt=0)  # seconds per recorded view on the cell (move, settle, capture)
+    spiral_min: float = Field(ge=0)  # the spiral on the cell: its sweep in real time, the moves around it
 
 
 class CellRecipe(_Strict):
@@ -133,7 +134,8 @@ def other_steps_min(recipe: LearnRecipe, cfg, cell: bool) -> dict[str, float]:
     views = n_views(cfg)
     per_view_s = recipe.cell.estimate.s_per_view if cell else 1.0 / recipe.estimate.render_views_per_s
     e = recipe.estimate
-    return {"views": views * per_view_s / 60.0, "anchor": e.anchor_min, "spiral": e.spiral_min, "fit": e.fit_min}
+    spiral = recipe.cell.estimate.spiral_min if cell else e.spiral_min
+    return {"views": views * per_view_s / 60.0, "anchor": e.anchor_min, "spiral": spiral, "fit": e.fit_min}
 
 
 def pretrain_config(recipe: LearnRecipe, *, task: str, run_config: str, budget_min: float, cell: bool,

@@ -19,4 +19,4 @@ cell:
   max_draws_per_view: 20
   spiral: {r_max_mm: 10, length_mm: 20, duration_s: 2.0, camera_fps: 10}  # slow enough for the fake arm's 5 cm/s
   capture: {}
-  estimate: {s_per_view: 0.1}
+  estimate: {s_per_view: 0.1, spiral_min: 0.0}

@@ -45,7 +45,8 @@ def test_the_recipe_becomes_a_scene_train_config_with_the_task_the_input_size_an
                                                         cell=True, init="/m.safetensors"))
     assert cell.train.p_rotation == 0.0 and cell.data.views_per_shard == recipe.cell.pretrain["data"]["views_per_shard"]
     assert cell.data.p_approach == cfg.data.p_approach and cell.extra_data["orbit"].p_orbit == 0.7  # merged, kept
-    others = n_views(cell) * recipe.cell.estimate.s_per_view / 60 + e.anchor_min + e.spiral_min + e.fit_min
+    others = n_views(cell) * recipe.cell.estimate.s_per_view / 60 + e.anchor_min + recipe.cell.estimate.spiral_min \
+        + e.fit_min
     assert cell.train.time_budget_min == pytest.approx(60 - others, abs=1e-3)
 
 
