@@ -9,12 +9,12 @@ less the other steps' estimate. Pydantic only: no torch or pybullet here.
 
 from __future__ import annotations
 
-import copy
 from pathlib import Path
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from vgmvs.bench.config import deep_merge as merged  # mappings key by key, anything else replaced
 from vgmvs.config import ConfigError, format_validation_error
 
 # what learn sets in the scene-train config; a recipe that sets them would be overwritten without a word
@@ -61,17 +61,6 @@ class LearnRecipe(_Strict):
     adapt: str  # the `vgmvs adapt` config of the metric adapter (a file or a bundled name)
     estimate: Estimate
     cell: CellRecipe
-
-
-def merged(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
-    """``over`` merged into a copy of ``base``: mappings key by key, anything else replaced."""
-    out = copy.deepcopy(base)
-    for key, value in over.items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = merged(out[key], value)
-        else:
-            out[key] = copy.deepcopy(value)
-    return out
 
 
 def load_recipe(path: Path, overrides: list[str]) -> LearnRecipe:
