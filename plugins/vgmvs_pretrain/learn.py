@@ -206,6 +206,10 @@ class Learn:
         self.run = parse_run_config(self.run_data, str(path))
         self.registry = default_registry()
         self.cell = not renders(self.run, self.registry)
+        if self.run.scene.type == "taught":  # the cell's usual input: its folder is read before the arm connects
+            from vgmvs.taught import load_taught
+
+            load_taught(self.run.scene.options().get("path", ""))
         self.name = task_name(self.run_data["scene"])
         self.recipe_path = find_config(args.recipe)
         self.recipe = load_recipe(self.recipe_path, recipe_overrides)

@@ -112,6 +112,8 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
     assert "holds no learn run" in _one_error(capsys, ["learn", "peg_board_oracle", "--out", out, "--resume"])
     assert "target.yaml: pretrain.data.nope: unknown field" in _one_error(
         capsys, ["learn", "peg_board_oracle", "--out", out, "--set", "recipe.pretrain.data.nope=1"])
+    assert "taught/target/taught.yaml: taught target not found" in _one_error(  # a cell's target, read first
+        capsys, ["learn", "real/franka", "--out", out])
     assert not Path(out).exists()  # nothing was made
 
 
