@@ -4,7 +4,8 @@
 # scene-train's default, as DIR/pretrain.yaml lists); `--set recipe.KEY=VALUE` overrides one, e.g.
 # `--set recipe.pretrain.train.lr=1e-4`. The recipe is the per-reference probe of docs/scene_map.md (the stand-in
 # retrained at a held-out reference, runs/heldout/pretrain_ref7.yaml): 6 + 2 orbit + 1 approach shards of 500 views
-# and 1 held-out shard, from the shipped stand-in.
+# and 1 held-out shard, from the shipped stand-in; then one on-loop round (DAgger), measured to be what makes the
+# model converge on the arm (the lead's held-out reference of RAM insertion); then Sim(3) and the fine-tune.
 
 # A `vgmvs pretrain scene-train` config without data.tasks, data.model_hw and train.time_budget_min: learn sets the
 # task to the run config, the input size to what the run's estimator reads its camera at, and the training budget
@@ -55,22 +56,41 @@ pretrain:
 
 workers: 2  # processes rendering the views (simulation)
 
+# On-loop rounds after the first training (simulation only: a real cell has no free camera, and the command skips
+# them there with a printed line). Each round: `vgmvs pretrain scene-dagger` driven by the latest stage's weights
+# (free-camera loops; their visited states rendered and labelled into DIR/data/<name>/), then a training stage from
+# those weights into DIR/work/round_<k>/ on every view set so far, each earlier round's set with its view_weight
+# (the weights must sum below 1). The training budget is split by budget_share; the first stage takes the rest.
+# `train` is scene-train's train section over the first stage's (learn sets init, time_budget_min, view_weights).
+# `--set recipe.rounds=[]` trains the first stage only.
+rounds:
+  - {name: dagger_1, shards: 4, starts_per_shard: 10, seed: 404, kind_probs: [0.2, 0.4, 0.4], view_weight: 0.3,
+     budget_share: 0.4, train: {eps_point_mm: [1, 0.3], eps_rot_deg: [0.6, 0.3], anneal_fraction: 0.5, lr: 1.5e-4,
+                                p_rotation: 0.25, seed: 7}}
+
 # the estimator of DIR/run.yaml when the run config has no vggt_omega one (learn sets checkpoint, anchored, anchor)
 estimator: {type: vggt_omega, long_side: 160, threads: 1}
 
-# the metric adapter: the paper's spiral around the target (Sec. IV-A, configs/collect/peg_board.yaml), then this
-# `vgmvs adapt` config fitted on it with the new model, anchored
+# the metric adapters: the paper's spiral around the target (Sec. IV-A, configs/collect/peg_board.yaml), then each
+# `vgmvs adapt` config below fitted on it with the final model, anchored (each its own step, DIR/<file>; `overrides`
+# are that config's --set fields). run_adapter is DIR/run.yaml's; every other one gets DIR/run_<name>.yaml
 spiral: {r_max_mm: 100, length_mm: 300, turns: 8, rotation_jitter_deg: 1.0, duration_s: 120, camera_fps: 90, seed: 0}
 capture: {control_hz: 240, thin: 9}
-adapt: adapt/sim3_vggt_omega_small
+adapters:
+  sim3: {config: adapt/sim3_vggt_omega_small, file: sim3.json, overrides: {}}  # "VGM-VS w/o FT"
+  finetune: {config: adapt/finetune_vggt_omega_small_standin, file: finetune.safetensors, overrides: {}}  # "VGM-VS fine-tuned": camera head + hand-eye
+run_adapter: finetune
 
 # wall minutes of the steps other than training; the training gets --budget-min less their sum
 # TODO(lead): replace with `vgmvs learn`'s own measurements (each MODEL_CARD.md lists every step's minutes)
 estimate:
   render_views_per_s: 24.2  # docs/stand_in.md: 12 000 rig views in 496 s on 2 processes
+  s_per_start: 3.0  # on-loop views, seconds per start on 2 workers: the lead's round, 40 starts in 119 s
   anchor_min: 0.5  # TODO(lead): not measured (one scene build, one capture, the estimator built once)
   spiral_min: 3.5  # docs/scene_map.md, ref7's spiral
-  fit_min: 1.4  # docs/scene_map.md, ref7's Sim(3) fit
+  adapter_min:
+    sim3: 1.4  # docs/scene_map.md, ref7's Sim(3) fit
+    finetune: 3.0  # NOT MEASURED by learn: docs/scene_map.md's head-only row, 5.5 CPU-min on 2 threads ~ 3 wall-min
 
 # On a real cell (a robot that is not rendered, e.g. robot.type franka or ur with a taught target) the views are
 # recorded by the arm: these values are merged over the ones above (a mapping merges key by key).

@@ -8,24 +8,33 @@ with ``--resume``, continues where it stopped; rendering, the spiral and the tra
 2. **views** — the training and held-out views about the target, ``DIR/data/<set>/<name>/``: rendered by the
    free-camera rig in simulation (``vgmvs pretrain scene-data``), recorded by the arm on a real cell
    (``cell_views.py``, behind the safety layer);
-3. **spiral** — the paper's spiral around the target for the metric adapter, ``DIR/spiral/`` (``vgmvs collect``);
-4. **train** — ``vgmvs pretrain scene-train`` of ``DIR/pretrain.yaml`` (the recipe with the task, the input size and
-   the budget filled in, ``learn_recipe.py``) into DIR: ``DIR/model.safetensors``, its logs and held-out curve;
-5. **fit** — the Sim(3) adapter on the spiral with the new model, anchored (``vgmvs adapt``), ``DIR/sim3.json``;
+3. **spiral** — the paper's spiral around the target for the metric adapters, ``DIR/spiral/`` (``vgmvs collect``);
+4. **train** — the first stage, ``vgmvs pretrain scene-train`` of ``DIR/pretrain.yaml`` (the recipe with the task,
+   the input size and the budget filled in, ``learn_recipe.py``) into ``DIR/work/train/``;
+5. **round_k.views**, **round_k.train** for each of the recipe's on-loop rounds (simulation only) — free-camera
+   loops driven by the previous stage's weights (``vgmvs pretrain scene-dagger``, ``dagger.py``) into
+   ``DIR/data/<round name>/<name>/``, then a stage from those weights on every view set so far into
+   ``DIR/work/round_k/``;
+6. **model** — the last stage's weights copied to ``DIR/model.safetensors``, beside the anchor;
+7. **fit.<adapter>** for each of the recipe's adapters — ``vgmvs adapt`` on the spiral with the model, anchored
+   (``DIR/sim3.json``, ``DIR/finetune.safetensors``);
 
-then ``DIR/run.yaml`` (the run config with the new estimator, anchored, and adapter) and ``DIR/MODEL_CARD.md``. The
-robot's steps come first, so on a cell the arm is done before the computer's long steps start. Each step's wall
-and CPU time (this process and its children, ``resource.getrusage``) add up over the runs in ``DIR/learn.json``.
+then ``DIR/run.yaml`` (the run config with the new estimator, anchored, and the recipe's ``run_adapter``),
+``DIR/run_<adapter>.yaml`` for each other adapter, and ``DIR/MODEL_CARD.md``. The robot's steps come first, so on a
+cell the arm is done before the computer's long steps start. Each step's wall and CPU time (this process and its
+children, ``resource.getrusage``) add up over the runs in ``DIR/learn.json``.
 """
 
 from __future__ import annotations
 
 import contextlib
 import copy
+import functools
 import json
 import re
 import resource
 import shlex
+import shutil
 import sys
 import time
 from collections.abc import Callable
@@ -185,6 +194,50 @@ def renders(run, registry) -> bool:
     return robot.plugin == "pybullet" and scene.plugin == "pybullet"
 
 
+# ---------------------------------------------------------------------------------------------------- stages
+@dataclass
+class Stage:
+    """One training stage: the first (``train``, on the views) or an on-loop round (``round_<k>``, on the views
+    and the on-loop sets of rounds 1..k), trained into its own ``folder`` (DIR/work/<name>/)."""
+
+    name: str
+    folder: Path
+    round: Any = None  # the recipe's Round; None for the first stage
+
+    @property
+    def weights(self) -> Path:
+        return self.folder / "model.safetensors"
+
+    def done(self) -> bool:
+        from vgmvs.resources import safetensors_problem
+
+        # scene-train writes summary.json after the weights are complete
+        return ((self.folder / "summary.json").is_file() and self.weights.is_file()
+                and safetensors_problem(self.weights) is None)
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    from vgmvs_pretrain.learn_card import sha256
+
+    return a.is_file() and b.is_file() and a.stat().st_size == b.stat().st_size and sha256(a) == sha256(b)
+
+
+def adapter_written(path: Path) -> bool:
+    """``path`` holds a complete adapter output: a JSON document with its format, or a complete safetensors file
+    (an interrupted fit leaves none, or one cut short)."""
+    from vgmvs.resources import safetensors_problem
+
+    if not path.is_file():
+        return False
+    if path.suffix == ".safetensors":
+        return safetensors_problem(path) is None
+    try:
+        doc = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        return False
+    return isinstance(doc, dict) and "format" in doc
+
+
 # ---------------------------------------------------------------------------------------------------- the run
 class Learn:
     """One ``vgmvs learn`` run; the constructor checks every input (one-line ConfigError) before anything runs."""
@@ -193,7 +246,7 @@ class Learn:
         from vgmvs.config import COMPONENT_SECTIONS, apply_overrides, load_yaml, parse_run_config
         from vgmvs.plugins import default_registry
         from vgmvs.resources import find_config, resolve_config_paths
-        from vgmvs_pretrain.learn_recipe import load_recipe, pretrain_config
+        from vgmvs_pretrain.learn_recipe import active_rounds, adapter_types, load_recipe
 
         self.args = args
         run_overrides, recipe_overrides = _split_overrides(args.overrides)
@@ -221,9 +274,16 @@ class Learn:
                               "or pass --init MODEL_DIR_OR_SAFETENSORS")
         self.init = _init_weights(str(init))
         self.out = Path(args.out)
-        # the budget check before anything moves (the input size is only known once the anchor is recorded)
-        pretrain_config(self.recipe, task=self.name, run_config=str(self.out / "source.yaml"),
-                        budget_min=args.budget_min, cell=self.cell, init=self.init, source=str(self.recipe_path))
+        work = self.out / "work"
+        self.stages = [Stage("train", work / "train"),
+                       *(Stage(f"round_{k}", work / f"round_{k}", r)
+                         for k, r in enumerate(active_rounds(self.recipe, self.cell), 1))]
+        # a cell has no free camera to drive: its rounds are skipped (said when the run starts, and in the card)
+        self.skipped_rounds = [r.name for r in self.recipe.rounds] if self.cell else []
+        self.adapter_types = adapter_types(self.recipe, str(self.recipe_path))
+        # the budget and every stage's config checked before anything moves (the input size is only known once
+        # the anchor is recorded)
+        self._stage_configs(model_hw=None)
         settings = {"run_config": self.run_data, "recipe": self.recipe.model_dump(mode="json"),
                     "budget_min": args.budget_min, "init": self.init}
         self._check_out(settings)
@@ -259,8 +319,9 @@ class Learn:
             est["anchor"] = self.name
         return est
 
-    def _write_yaml(self, name: str, data: dict[str, Any], head: str) -> Path:
+    def _write_yaml(self, name: str | Path, data: dict[str, Any], head: str) -> Path:
         path = self.out / name
+        path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(f"# {head}\n" + yaml.safe_dump(data, sort_keys=False))
         return path
 
@@ -275,17 +336,29 @@ class Learn:
         doc = json.loads(self._anchor_json().read_text())
         return tuple(doc["input_hw"])
 
-    def pretrain(self):
-        """DIR/pretrain.yaml written from the recipe, read back as the StandInConfig that trains."""
-        from vgmvs_pretrain.config import load_stand_in_config
-        from vgmvs_pretrain.learn_recipe import pretrain_config
+    def _stage_configs(self, model_hw: tuple[int, int] | None) -> list[dict[str, Any]]:
+        from vgmvs_pretrain.learn_recipe import stage_configs
 
-        data = pretrain_config(self.recipe, task=self.name, run_config=str(self.out / "source.yaml"),
-                               budget_min=self.args.budget_min, cell=self.cell, init=self.init,
-                               model_hw=self.input_hw(), source=str(self.recipe_path))
-        path = self._write_yaml("pretrain.yaml", data, "`vgmvs pretrain scene-train` config of "
+        return stage_configs(self.recipe, task=self.name, run_config=str(self.out / "source.yaml"),
+                             budget_min=self.args.budget_min, cell=self.cell, init=self.init,
+                             round_inits=[str(s.weights.resolve()) for s in self.stages[:-1]], model_hw=model_hw,
+                             source=str(self.recipe_path))
+
+    def stage_config(self, i: int):
+        """Stage ``i``'s scene-train config, written (the first: DIR/pretrain.yaml, whose view sets are the views
+        step's; a round: DIR/work/round_<k>/pretrain.yaml) and read back as the StandInConfig that trains."""
+        from vgmvs_pretrain.config import load_stand_in_config
+
+        data = self._stage_configs(self.input_hw())[i]
+        name = "pretrain.yaml" if i == 0 else self.stages[i].folder.relative_to(self.out) / "pretrain.yaml"
+        what = "first stage" if i == 0 else f"{self.stages[i].name} ({self.stages[i].round.name})"
+        path = self._write_yaml(name, data, f"`vgmvs pretrain scene-train` config of the {what} of "
                                 f"`{self.args.command()}` (recipe {self.recipe_path})")
         return load_stand_in_config(path)
+
+    def pretrain(self):
+        """The first stage's config: its view sets are every view set the views step makes."""
+        return self.stage_config(0)
 
     def collect_config(self):
         from vgmvs.collect import parse_collect_config
@@ -308,18 +381,32 @@ class Learn:
 
     def steps(self) -> list[Step]:
         views = "recorded by the arm" if self.cell else "rendered"
-        return [
+        steps = [
             Step("anchor", f"the view at the target, {self._anchor_json()}", self._anchor_json().is_file,
                  self.make_anchor),
             Step("views", f"training and held-out views, {views}, {self.out / 'data'}", self.views_done,
                  self.make_views),
-            Step("spiral", f"the paper's spiral for the metric adapter, {self.out / 'spiral'}", self.spiral_done,
+            Step("spiral", f"the paper's spiral for the metric adapters, {self.out / 'spiral'}", self.spiral_done,
                  self.make_spiral),
-            Step("train", f"the stand-in trained from {self.init}, {self.out / 'model.safetensors'}",
-                 self.model_done, self.make_model),
-            Step("fit", f"Sim(3) on the spiral with the new model, anchored, {self.out / 'sim3.json'}",
-                 self.fit_done, self.make_fit),
+            Step("train", f"the stand-in trained from {self.init}, {self.stages[0].folder}", self.stages[0].done,
+                 functools.partial(self.train_stage, 0)),
         ]
+        for i, stage in enumerate(self.stages[1:], 1):
+            r = stage.round
+            steps += [
+                Step(f"{stage.name}.views", f"on-loop views ({r.shards} x {r.starts_per_shard} starts) driven by "
+                     f"{self.stages[i - 1].weights}, {self._onloop_dir(r)}", functools.partial(self.onloop_done, r),
+                     functools.partial(self.make_onloop_views, i)),
+                Step(f"{stage.name}.train", f"trained from {self.stages[i - 1].weights} with {r.name} and the "
+                     f"earlier sets, {stage.folder}", stage.done, functools.partial(self.train_stage, i)),
+            ]
+        steps.append(Step("model", f"the last stage's weights as {self.out / 'model.safetensors'}", self.model_done,
+                          self.make_model))
+        for name, adapter in self.recipe.adapters.items():
+            steps.append(Step(f"fit.{name}", f"{name} ({self.adapter_types[name]}) on the spiral with the model, "
+                              f"anchored, {self.out / adapter.file}", functools.partial(self.fit_done, name),
+                              functools.partial(self.make_fit, name)))
+        return steps
 
     def make_anchor(self) -> None:
         from vgmvs_vggt.anchor_record import record_anchor
@@ -389,50 +476,86 @@ class Learn:
         if summary.status != "complete":
             raise LearnStopped(f"spiral: {summary.status}", collect_exit_code(summary.status))
 
-    def model_done(self) -> bool:
-        from vgmvs.resources import safetensors_problem
-
-        weights = self.out / "model.safetensors"  # scene-train writes summary.json after the weights are complete
-        return (self.out / "summary.json").is_file() and weights.is_file() and safetensors_problem(weights) is None
-
-    def make_model(self) -> None:
+    def train_stage(self, i: int) -> None:
         from vgmvs_pretrain.learn_card import curve_table
         from vgmvs_pretrain.scene_train import train
 
-        train(self.pretrain(), self.out / "data", self.out, progress=self.args.progress)
-        print("held-out curve (eval_log.jsonl):\n" + curve_table(self.out / "eval_log.jsonl"))
+        stage = self.stages[i]
+        train(self.stage_config(i), self.out / "data", stage.folder, progress=self.args.progress)
+        print(f"{stage.name}: held-out curve ({stage.folder / 'eval_log.jsonl'}):\n"
+              + curve_table(stage.folder / "eval_log.jsonl"))
 
-    def fit_done(self) -> bool:
-        from vgmvs.outputs import read_json_document
+    def _onloop_dir(self, r) -> Path:
+        return self.out / "data" / r.name / self.name
 
-        try:
-            read_json_document(self.out / "sim3.json", "vgmvs-sim3/1", "sim3 file")
-        except (ConfigError, OSError):  # missing, or cut short while being written
-            return False
-        return True
+    def onloop_done(self, r) -> bool:
+        from vgmvs_pretrain.scene_data import shard_file
 
-    def make_fit(self) -> None:
+        folder = self._onloop_dir(r)
+        return (folder / "reference.npz").is_file() and all(shard_file(folder, k).is_file() for k in range(r.shards))
+
+    def make_onloop_views(self, i: int) -> None:
+        """Round i's on-loop views (``vgmvs pretrain scene-dagger``): free-camera loops in the run's scene driven
+        by the previous stage's weights; the shards already on disk are kept."""
+        from vgmvs_pretrain.dagger import collect
+
+        r = self.stages[i].round
+        report = collect(str(self.out / "source.yaml"), str(self.stages[i - 1].weights.resolve()),
+                         self._onloop_dir(r), r.shards, seed=r.seed, starts_per_shard=r.starts_per_shard,
+                         kind_probs=tuple(r.kind_probs), model_hw=self.input_hw(), workers=self.recipe.workers,
+                         progress=self.args.progress)
+        ended = ", ".join(f"{k}: {v}" for k, v in report["ended"].items())
+        print(f"{r.name}: {report['starts']} starts, {report['views']} views in {report['seconds']:.0f} s "
+              f"(ended: {ended})")
+
+    def model_done(self) -> bool:
+        return _same_file(self.out / "model.safetensors", self.stages[-1].weights)
+
+    def make_model(self) -> None:
+        """DIR/model.safetensors: the last stage's weights (beside DIR/anchors/, where the estimator finds the
+        anchor), copied whole before it takes the name."""
+        tmp = self.out / "model.safetensors.tmp"
+        shutil.copyfile(self.stages[-1].weights, tmp)
+        tmp.replace(self.out / "model.safetensors")
+
+    def fit_done(self, name: str) -> bool:
+        return adapter_written(self.out / self.recipe.adapters[name].file)
+
+    def make_fit(self, name: str) -> None:
         import argparse
 
         from vgmvs.commands.adapt import cmd_adapt
 
+        adapter = self.recipe.adapters[name]
         est = self.estimator(str((self.out / "model.safetensors").resolve()), anchored=True)
-        cmd_adapt(argparse.Namespace(config=self.recipe.adapt, dataset=str(self.out / "spiral"),
-                                     out=str(self.out / "sim3.json"), overrides=[f"estimator={json.dumps(est)}"],
-                                     work=None, no_resume=False))
+        sets = [f"estimator={json.dumps(est)}", *(f"{k}={json.dumps(v)}" for k, v in adapter.overrides.items())]
+        cmd_adapt(argparse.Namespace(config=adapter.config, dataset=str(self.out / "spiral"),
+                                     out=str(self.out / adapter.file), overrides=sets,
+                                     work=str(self.out / "work" / f"fit_{name}"), no_resume=False))
 
     # ------------------------------------------------------------------------------------------- outputs
+    def run_files(self) -> dict[str, str]:
+        """Adapter name -> its run config in DIR: run.yaml for the recipe's run_adapter, run_<name>.yaml else."""
+        return {name: "run.yaml" if name == self.recipe.run_adapter else f"run_{name}.yaml"
+                for name in self.recipe.adapters}
+
     def write_outputs(self) -> Path:
-        """DIR/run.yaml (paths relative to DIR, so the folder moves as one) and DIR/MODEL_CARD.md."""
+        """DIR/run.yaml and DIR/run_<other adapter>.yaml (paths relative to DIR, so the folder moves as one) and
+        DIR/MODEL_CARD.md."""
         from vgmvs_pretrain.learn_card import write_card
 
-        data = {**copy.deepcopy(self.run_data), "estimator": self.estimator("model.safetensors", anchored=True),
-                "adapter": {"type": "sim3", "path": "sim3.json"}}
-        run_yaml = self._write_yaml("run.yaml", data, f"made by `{self.args.command()}`: servo with "
-                                    f"`vgmvs run {self.out / 'run.yaml'}`")
+        for name, file in self.run_files().items():
+            data = {**copy.deepcopy(self.run_data), "estimator": self.estimator("model.safetensors", anchored=True),
+                    "adapter": {"type": self.adapter_types[name], "path": self.recipe.adapters[name].file}}
+            self._write_yaml(file, data, f"made by `{self.args.command()}` (adapter: {name}): servo with "
+                             f"`vgmvs run {self.out / file}`")
         write_card(self.out, name=self.name, command=self.args.command(), run_config=self.args.config,
-                   recipe=self.recipe_path, init=self.init, cell=self.cell)
-        return run_yaml
+                   recipe=self.recipe_path, init=self.init, cell=self.cell,
+                   stages=[(s.name, s.folder, None if s.round is None else s.round.name) for s in self.stages],
+                   skipped_rounds=self.skipped_rounds, steps=[s.name for s in self.steps()],
+                   adapters={n: (a.file, self.adapter_types[n], self.run_files()[n])
+                             for n, a in self.recipe.adapters.items()})
+        return self.out / "run.yaml"
 
     def __call__(self) -> Path:
         self.out.mkdir(parents=True, exist_ok=True)
@@ -440,16 +563,22 @@ class Learn:
         self.source_config()
         where = "a real cell: the arm records the views" if self.cell else "simulation: the views are rendered"
         print(f"learn {self.name} ({where}), budget {self.args.budget_min:g} min, into {self.out}")
+        if self.skipped_rounds:
+            print(f"on-loop rounds skipped ({', '.join(self.skipped_rounds)}): a real cell has no free camera to "
+                  "drive; the first training takes the whole training budget")
         run_steps(self.steps(), self.log)
         run_yaml = self.write_outputs()
-        print(f"wrote {run_yaml}, {self.out / 'MODEL_CARD.md'}")
+        others = [f for n, f in self.run_files().items() if f != "run.yaml"]
+        print(f"wrote {run_yaml}, {', '.join(str(self.out / f) for f in others)}{', ' if others else ''}"
+              f"{self.out / 'MODEL_CARD.md'}")
         print(f"servo with it: vgmvs run {run_yaml}")
         return run_yaml
 
 
 def learn(args: LearnArgs) -> int:
-    """The command: 0 when DIR holds the model, anchor, adapter, run config and card; LearnStopped's code, a robot
-    error's (vgmvs/exit_codes.py) otherwise. Bad input raises ConfigError (exit 2); Ctrl-C raises KeyboardInterrupt."""
+    """The command: 0 when DIR holds the model, anchor, adapters, run configs and card; LearnStopped's code, a
+    robot error's (vgmvs/exit_codes.py) otherwise. Bad input raises ConfigError (exit 2); Ctrl-C raises
+    KeyboardInterrupt."""
     from vgmvs.exit_codes import robot_error_code
     from vgmvs.types import RobotError
 

@@ -1,8 +1,9 @@
 """``DIR/MODEL_CARD.md`` of a ``vgmvs learn`` run, written from what the run left in DIR.
 
 It reads ``learn.json`` (the command, the settings, each step's wall and CPU time), ``views.json`` (the views made,
-and on a cell the drawn views refused), ``pretrain.yaml`` (the view sets), ``summary.json`` and ``eval_log.jsonl``
-(the training and its held-out curve), ``sim3.json`` (the metric adapter) and the anchor. Nothing is measured here.
+and on a cell the drawn views refused), ``pretrain.yaml`` (the view sets), each stage's folder (``work/<stage>/``: its
+``pretrain.yaml``, ``summary.json`` and ``eval_log.jsonl``, the training and its held-out curve), each round's
+``collect_log.jsonl`` (its on-loop starts), the adapters' files and the anchor. Nothing is measured here.
 """
 
 from __future__ import annotations
@@ -14,10 +15,8 @@ from pathlib import Path
 
 import yaml
 
-STEP_ORDER = ("anchor", "views", "spiral", "train", "fit")
 
-
-def _sha256(path: Path) -> str:
+def sha256(path: Path) -> str:
     h = hashlib.sha256()
     with path.open("rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):
@@ -84,11 +83,11 @@ def _views_section(out: Path, cell: bool) -> list[str]:
     return lines
 
 
-def _times_section(log: dict) -> list[str]:
+def _times_section(log: dict, order: list[str]) -> list[str]:
     steps = log.get("steps", {})
     lines = ["| step | wall min | CPU min | runs |", "|---|---|---|---|"]
     wall = cpu = 0.0
-    for name in STEP_ORDER:
+    for name in order:
         s = steps.get(name)
         if s is None:
             continue
@@ -98,13 +97,90 @@ def _times_section(log: dict) -> list[str]:
     return lines
 
 
-def write_card(out: Path, *, name: str, command: str, run_config: str, recipe: Path, init: str, cell: bool) -> Path:
+def _read_yaml(path: Path) -> dict:
+    return yaml.safe_load(path.read_text()) if path.is_file() else {}
+
+
+def _read_json(path: Path) -> dict:
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
+def _onloop_line(out: Path, view_set: str, name: str) -> str:
+    """A round's on-loop views as its collect log has them (one row a start, logged when a run's starts end)."""
+    path = out / "data" / view_set / name / "collect_log.jsonl"
+    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()] if path.is_file() else []
+    ended: dict[str, int] = {}
+    for r in rows:
+        ended[r["ended"]] = ended.get(r["ended"], 0) + 1
+    return (f"- on-loop views `data/{view_set}/` (`vgmvs pretrain scene-dagger`, driven by the previous stage's "
+            f"weights): {len(rows)} starts logged, {sum(r['views'] for r in rows)} views; ended: "
+            + (", ".join(f"{k} {v}" for k, v in ended.items()) or "none logged"))
+
+
+def _stage_section(out: Path, log: dict, stage: str, folder: Path, view_set: str | None, name: str) -> list[str]:
+    """One training stage: what it trained on and from, its minutes (planned, trained, wall and CPU of its
+    step), and its held-out curve."""
+    cfg = _read_yaml(out / "pretrain.yaml" if view_set is None else folder / "pretrain.yaml")
+    train = cfg.get("train", {})
+    summary = _read_json(folder / "summary.json")
+    step = log.get("steps", {}).get("train" if view_set is None else f"{stage}.train", {})
+    weights = train.get("view_weights") or {}
+    sets = ", ".join(f"`{v}` ({weights[v]:g} of the draws)" if v in weights else f"`{v}`"
+                     for v in cfg.get("extra_views", [])) or "none"
+    rel = folder.relative_to(out) if folder.is_relative_to(out) else folder
+    lines = [f"### `{stage}`" + ("" if view_set is None else f" (on-loop round `{view_set}`)"), ""]
+    if view_set is not None:
+        lines.append(_onloop_line(out, view_set, name))
+    lines += [
+        f"- trained from `{train.get('init')}` into `{rel}/`, on-loop sets {sets}",
+        f"- lr {train.get('lr')}, batch {train.get('batch_size')}, ε {train.get('eps_point_mm')} mm and "
+        f"{train.get('eps_rot_deg')}° annealed over {train.get('anneal_fraction')}, p_rotation "
+        f"{train.get('p_rotation')}, seed {train.get('seed')}",
+        f"- minutes: {train.get('time_budget_min')} planned, "
+        + (f"{summary['train_minutes']:.1f} trained" if "train_minutes" in summary else "? trained")
+        + (f", {step['wall_s'] / 60:.1f} wall / {step['cpu_s'] / 60:.1f} CPU for the step (evaluations included)"
+           if step else "")
+        + f"; {summary.get('steps', '?')} steps, {summary.get('pairs_seen', '?')} pairs",
+        "",
+        "Held-out curve (`eval_log.jsonl`: the held-out views, relative errors by true-magnitude bin):",
+        "",
+        curve_table(folder / "eval_log.jsonl"),
+        "",
+    ]
+    return lines
+
+
+def _adapter_line(out: Path, name: str, file: str, kind: str, run_file: str) -> str:
+    """One metric adapter: its file, what it holds, and the run config that servoes with it."""
+    path = out / file
+    what = f"- `{name}` ({kind}): `{file}`, fitted on the paper's spiral (`spiral/`) with this model, anchored"
+    if path.suffix == ".json" and path.is_file():
+        doc = json.loads(path.read_text())
+        if "s" in doc:
+            what += f": s = {doc['s']:.6g}"
+    elif path.suffix == ".safetensors" and path.is_file():
+        from vgmvs_adapters.finetune import read_artifact_meta
+
+        try:
+            val = read_artifact_meta(path).get("val", {})
+        except Exception:  # noqa: BLE001 - another adapter's safetensors: the card only names it
+            val = {}
+        if val.get("val_t_mm_median") is not None:
+            what += (f"; held-out spiral pairs: {val['val_t_mm_median']:.3f} mm / "
+                     f"{val.get('val_R_deg_median') or float('nan'):.3f}° (median)")
+    return what + f"; servo with it: `vgmvs run {out / run_file}`"
+
+
+def write_card(out: Path, *, name: str, command: str, run_config: str, recipe: Path, init: str, cell: bool,
+               stages: list[tuple[str, Path, str | None]], skipped_rounds: list[str], steps: list[str],
+               adapters: dict[str, tuple[str, str, str]]) -> Path:
+    """``stages``: (step name, folder, the round's view set or None for the first stage), in order; ``adapters``:
+    name -> (file in DIR, adapter type, its run config in DIR); ``steps``: the step names, in order."""
     log = json.loads((out / "learn.json").read_text())
-    summary = json.loads((out / "summary.json").read_text()) if (out / "summary.json").is_file() else {}
-    sim3 = json.loads((out / "sim3.json").read_text()) if (out / "sim3.json").is_file() else {}
-    pretrain = yaml.safe_load((out / "pretrain.yaml").read_text()) if (out / "pretrain.yaml").is_file() else {}
-    train = pretrain.get("train", {})
     init_path = Path(init)
+    run_adapter = next((n for n, (_, _, f) in adapters.items() if f == "run.yaml"), None)
+    skipped = ([f"- on-loop rounds skipped ({', '.join(skipped_rounds)}): a real cell has no free camera to drive; "
+                "the first stage took the whole training budget", ""] if skipped_rounds else [])
     lines = [
         f"# `{out.name}` — the stand-in trained for `{name}` by `vgmvs learn`",
         "",
@@ -115,29 +191,31 @@ def write_card(out: Path, *, name: str, command: str, run_config: str, recipe: P
         "## How it was made",
         "",
         f"- command: `{command}` ({datetime.datetime.now(datetime.timezone.utc).date().isoformat()})",
-        f"- run config: `{run_config}` (as read: `source.yaml`); recipe: `{recipe}` (sha256 {_sha256(recipe)[:12]})",
-        f"- trained from: `{init}`" + (f" (sha256 {_sha256(init_path)[:12]})" if init_path.is_file() else ""),
-        f"- training: `vgmvs pretrain scene-train pretrain.yaml --out .` — lr {train.get('lr')}, batch "
-        f"{train.get('batch_size')}, ε {train.get('eps_point_mm')} mm and {train.get('eps_rot_deg')}° annealed over "
-        f"{train.get('anneal_fraction')} of {train.get('time_budget_min')} min, p_rotation {train.get('p_rotation')}; "
-        f"{summary.get('steps', '?')} steps, {summary.get('pairs_seen', '?')} pairs",
+        f"- run config: `{run_config}` (as read: `source.yaml`); recipe: `{recipe}` (sha256 {sha256(recipe)[:12]})",
+        f"- trained from: `{init}`" + (f" (sha256 {sha256(init_path)[:12]})" if init_path.is_file() else ""),
+        f"- {len(stages)} training stage(s), `vgmvs pretrain scene-train` each: the first on the views, then "
+        f"{len(stages) - 1} on-loop round(s); the model (`model.safetensors`) is the last stage's "
+        f"(`{stages[-1][1].relative_to(out) if stages[-1][1].is_relative_to(out) else stages[-1][1]}/`)",
         f"- anchor: `anchors/{name}.json` (the run's view at the target; "
         f"`estimator: {{anchored: true, anchor: {name}}}`)",
-        "- metric adapter: `sim3.json`, Sim(3) fitted on the paper's spiral (`spiral/`, `collect.yaml`) with this "
-        "model, anchored" + (f": s = {sim3['s']:.6g}" if "s" in sim3 else ""),
-        f"- servo with it: `vgmvs run {out / 'run.yaml'}`",
+        f"- `run.yaml` servoes with the `{run_adapter}` adapter: `vgmvs run {out / 'run.yaml'}`",
         "",
         "## Views",
         "",
         *_views_section(out, cell),
         "",
+        "## Training stages (minutes, held-out curve)",
+        "",
+        *skipped,
+        *[line for stage, folder, view_set in stages
+          for line in _stage_section(out, log, stage, folder, view_set, name)],
+        "## Metric adapters",
+        "",
+        *[_adapter_line(out, n, file, kind, run_file) for n, (file, kind, run_file) in adapters.items()],
+        "",
         "## Time of each step (wall and CPU: this process and its children, summed over the runs)",
         "",
-        *_times_section(log),
-        "",
-        "## Held-out curve (`eval_log.jsonl`: the held-out views, relative errors by true-magnitude bin)",
-        "",
-        curve_table(out / "eval_log.jsonl"),
+        *_times_section(log, steps),
         "",
     ]
     path = out / "MODEL_CARD.md"

@@ -1,24 +1,28 @@
-"""The recipe of ``vgmvs learn`` (``configs/learn/target.yaml``) and its translation into a scene-train config.
+"""The recipe of ``vgmvs learn`` (``configs/learn/target.yaml``) and its translation into scene-train configs.
 
-The recipe holds every number of the command: the view sets and the training (``pretrain``, a ``vgmvs pretrain
-scene-train`` config less what the command fills in), the metric adapter's spiral and fit, the estimates of the
-steps that are not training, and what changes on a real cell. :func:`pretrain_config` makes the scene-train config of
-one run: the task is the run config, the input size the run's estimator's, and the training budget ``--budget-min``
-less the other steps' estimate. Pydantic only: no torch or pybullet here.
+The recipe holds every number of the command: the view sets and the first training (``pretrain``, a ``vgmvs
+pretrain scene-train`` config less what the command fills in), the on-loop rounds after it (``rounds``), the metric
+adapters' spiral and fits, the estimates of the steps that are not training, and what changes on a real cell.
+:func:`pretrain_config` makes the first stage's scene-train config of one run (the task is the run config, the input
+size the run's estimator's, the budget its share of ``--budget-min`` less the other steps' estimate) and
+:func:`round_config` each round's from it. Pydantic only: no torch or pybullet here.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from vgmvs.bench.config import deep_merge as merged  # mappings key by key, anything else replaced
 from vgmvs.config import ConfigError, format_validation_error
 
 # what learn sets in the scene-train config; a recipe that sets them would be overwritten without a word
 FILLED_IN = (("data", "tasks"), ("data", "model_hw"), ("train", "time_budget_min"))
+# what learn sets in a round's training: the previous stage's weights, its budget share, the on-loop sets' weights
+ROUND_FILLED_IN = ("init", "time_budget_min", "view_weights")
 
 
 class _Strict(BaseModel):
@@ -29,9 +33,58 @@ class Estimate(_Strict):
     """Wall minutes of the steps other than training (what the budget must leave them)."""
 
     render_views_per_s: float = Field(gt=0)  # rendered views per second on `workers` processes
+    s_per_start: float = Field(gt=0)  # seconds per on-loop start (a free-camera loop and its renders), `workers`
     anchor_min: float = Field(ge=0)
     spiral_min: float = Field(ge=0)
-    fit_min: float = Field(ge=0)
+    adapter_min: dict[str, float]  # each metric adapter's fit (or fine-tune), by its name in `adapters`
+
+    @field_validator("adapter_min")
+    @classmethod
+    def _minutes(cls, value: dict[str, float]) -> dict[str, float]:
+        bad = [k for k, v in value.items() if not v >= 0]
+        if bad:
+            raise ValueError(f"{', '.join(bad)}: minutes must be >= 0")
+        return value
+
+
+class Round(_Strict):
+    """One on-loop round (DAgger, ``dagger.py``): free-camera loops driven by the latest stage's weights, their
+    visited states rendered and labelled into ``DIR/data/<name>/``, then a training stage from those weights on
+    every view set so far, each on-loop set drawn with its ``view_weight``."""
+
+    name: str = Field(pattern=r"^[A-Za-z0-9_-]+$")  # the view set's folder (scene-train's extra_views)
+    shards: int = Field(ge=1)
+    starts_per_shard: int = Field(ge=1)
+    seed: int  # the starts' seed (never a benchmark seed)
+    kind_probs: tuple[float, float, float]  # shares of near / small / large starts
+    view_weight: float = Field(gt=0, lt=1)  # this set's share of the view draws in this and every later round
+    budget_share: float = Field(gt=0, lt=1)  # this round's share of the training budget
+    train: dict[str, Any]  # scene-train `train` fields over the first stage's, e.g. {lr: 1.5e-4, seed: 7}
+
+    @field_validator("kind_probs")
+    @classmethod
+    def _shares(cls, value: tuple[float, float, float]) -> tuple[float, float, float]:
+        if min(value) < 0 or abs(sum(value) - 1.0) > 1e-6:
+            raise ValueError(f"{list(value)}: shares of near / small / large starts must be >= 0 and sum to 1")
+        return value
+
+    @field_validator("train")
+    @classmethod
+    def _not_filled_in(cls, value: dict[str, Any]) -> dict[str, Any]:
+        for key in ROUND_FILLED_IN:
+            if key in value:
+                raise ValueError(f"{key}: vgmvs learn sets it (the previous stage's weights, budget_share, "
+                                 "view_weight); remove it")
+        return value
+
+
+class Adapter(_Strict):
+    """One metric adapter fitted on the spiral with the final model: its ``vgmvs adapt`` config, its output file
+    in DIR, and ``--set`` overrides of that config (``key.path: value``)."""
+
+    config: str  # a file or a bundled name (adapt/sim3_vggt_omega_small)
+    file: str = Field(pattern=r"^[A-Za-z0-9_.-]+\.(json|safetensors)$")  # in DIR: sim3.json, finetune.safetensors
+    overrides: dict[str, Any]
 
 
 class CellEstimate(_Strict):
@@ -56,11 +109,35 @@ class LearnRecipe(_Strict):
     pretrain: dict[str, Any]  # validated as a StandInConfig once the command's fields are filled in
     workers: int = Field(ge=1)
     estimator: dict[str, Any]  # the output run's estimator when the run config has no vggt_omega one
+    rounds: list[Round]  # on-loop rounds after the first training, in order (simulation only)
     spiral: dict[str, Any]  # vgmvs.collect.SpiralConfig fields
     capture: dict[str, Any]  # vgmvs.collect.CaptureConfig fields
-    adapt: str  # the `vgmvs adapt` config of the metric adapter (a file or a bundled name)
+    adapters: dict[str, Adapter] = Field(min_length=1)  # each its own step, in this order
+    run_adapter: str  # the adapter of DIR/run.yaml; each other one gets DIR/run_<name>.yaml
     estimate: Estimate
     cell: CellRecipe
+
+    @model_validator(mode="after")
+    def _consistent(self) -> LearnRecipe:
+        names = [r.name for r in self.rounds]
+        if len(set(names)) < len(names):
+            raise ValueError(f"rounds: names {names} repeat; each round's view set needs its own folder")
+        taken = {"train", "val", *(self.pretrain.get("extra_data") or {})} & set(names)
+        if taken:
+            raise ValueError(f"rounds: {', '.join(sorted(taken))} is already a view set of pretrain; name the "
+                             "round another way")
+        if sum(r.budget_share for r in self.rounds) >= 1:
+            raise ValueError("rounds: the budget_share values sum to 1 or more; leave the first training a share")
+        if self.run_adapter not in self.adapters:
+            raise ValueError(f"run_adapter: {self.run_adapter!r} is not one of adapters "
+                             f"({', '.join(self.adapters)})")
+        files = [a.file for a in self.adapters.values()]
+        if len(set(files)) < len(files):
+            raise ValueError(f"adapters: files {files} repeat; each adapter writes its own")
+        missing = [k for k in self.adapters if k not in self.estimate.adapter_min]
+        if missing:
+            raise ValueError(f"estimate.adapter_min: no minutes for adapter(s) {', '.join(missing)}")
+        return self
 
 
 def load_recipe(path: Path, overrides: list[str]) -> LearnRecipe:
@@ -118,19 +195,43 @@ def n_views(cfg) -> int:
     return sum(data.views_per_shard * shards for data, shards in view_sets(cfg).values())
 
 
+def active_rounds(recipe: LearnRecipe, cell: bool) -> list[Round]:
+    """The rounds a run makes: none on a real cell, where there is no free camera for the on-loop views (the
+    command says so and gives the first stage the whole training budget)."""
+    return [] if cell else list(recipe.rounds)
+
+
 def other_steps_min(recipe: LearnRecipe, cfg, cell: bool) -> dict[str, float]:
-    """The estimated wall minutes of every step but training."""
+    """The estimated wall minutes of every step but training; each adapter under its name."""
     views = n_views(cfg)
     per_view_s = recipe.cell.estimate.s_per_view if cell else 1.0 / recipe.estimate.render_views_per_s
     e = recipe.estimate
+    starts = sum(r.shards * r.starts_per_shard for r in active_rounds(recipe, cell))
     spiral = recipe.cell.estimate.spiral_min if cell else e.spiral_min
-    return {"views": views * per_view_s / 60.0, "anchor": e.anchor_min, "spiral": spiral, "fit": e.fit_min}
+    return {"views": views * per_view_s / 60.0, "on-loop views": starts * e.s_per_start / 60.0,
+            "anchor": e.anchor_min, "spiral": spiral, **{k: e.adapter_min[k] for k in recipe.adapters}}
+
+
+def stage_minutes(recipe: LearnRecipe, cfg, budget_min: float, cell: bool, source: str) -> list[float]:
+    """The training budget of each stage, the first and then each round: what the other steps' estimate leaves
+    of ``budget_min``, split by the rounds' ``budget_share`` (the first stage takes the rest). ConfigError when the
+    budget leaves the training no time."""
+    others = other_steps_min(recipe, cfg, cell)
+    train_min = budget_min - sum(others.values())
+    if train_min <= 0:
+        parts = ", ".join(f"{k} {v:.1f}" for k, v in others.items())
+        raise ConfigError(f"--budget-min {budget_min:g}: not above the other steps' estimate "
+                          f"({sum(others.values()):.1f} min: {parts}; {source}: estimate); raise the budget or record "
+                          "fewer views")
+    rounds = active_rounds(recipe, cell)
+    first = train_min * (1.0 - sum(r.budget_share for r in rounds))
+    return [round(first, 4), *(round(train_min * r.budget_share, 4) for r in rounds)]
 
 
 def pretrain_config(recipe: LearnRecipe, *, task: str, run_config: str, budget_min: float, cell: bool,
                     init: str | None = None, model_hw: tuple[int, int] | None = None,
                     source: str = "<recipe>") -> dict[str, Any]:
-    """The scene-train config (a dict, as DIR/pretrain.yaml holds it) of one ``vgmvs learn`` run.
+    """The first stage's scene-train config (a dict, as DIR/pretrain.yaml holds it) of one ``vgmvs learn`` run.
 
     ``task``: the view sets' folder name; ``run_config``: the run YAML whose scene and robot make the views;
     ``model_hw``: the estimator's input size (None keeps the recipe's default, for the budget check before the
@@ -141,12 +242,59 @@ def pretrain_config(recipe: LearnRecipe, *, task: str, run_config: str, budget_m
     if init is not None:
         fill["train"]["init"] = init
     cfg = stand_in_config(recipe, cell, fill, source)
-    others = other_steps_min(recipe, cfg, cell)
-    train_min = budget_min - sum(others.values())
-    if train_min <= 0:
-        parts = ", ".join(f"{k} {v:.1f}" for k, v in others.items())
-        raise ConfigError(f"--budget-min {budget_min:g}: not above the other steps' estimate "
-                          f"({sum(others.values()):.1f} min: {parts}; {source}: estimate); raise the budget or record "
-                          "fewer views")
-    fill["train"]["time_budget_min"] = round(train_min, 4)
+    fill["train"]["time_budget_min"] = stage_minutes(recipe, cfg, budget_min, cell, source)[0]
     return stand_in_config(recipe, cell, fill, source).model_dump(mode="json")
+
+
+def stage_configs(recipe: LearnRecipe, *, task: str, run_config: str, budget_min: float, cell: bool, init: str,
+                  round_inits: list[str], model_hw: tuple[int, int] | None = None,
+                  source: str = "<recipe>") -> list[dict[str, Any]]:
+    """The scene-train config of every stage: the first (:func:`pretrain_config`), then each active round's
+    (:func:`round_config`), round k started from ``round_inits[k]`` (the previous stage's weights)."""
+    from vgmvs_pretrain.config import StandInConfig
+
+    first = pretrain_config(recipe, task=task, run_config=run_config, budget_min=budget_min, cell=cell, init=init,
+                            model_hw=model_hw, source=source)
+    minutes = stage_minutes(recipe, StandInConfig.model_validate(first), budget_min, cell, source)
+    rounds = active_rounds(recipe, cell)
+    return [first, *(round_config(first, rounds, k, init=round_inits[k], minutes=minutes[k + 1], source=source)
+                     for k in range(len(rounds)))]
+
+
+def adapter_types(recipe: LearnRecipe, source: str) -> dict[str, str]:
+    """Each adapter's component type (``adapter.type`` of its ``vgmvs adapt`` config with its overrides), the
+    ``type`` of its run config's adapter section; ConfigError when a config is missing or has none."""
+    from vgmvs.config import apply_overrides, load_yaml
+    from vgmvs.resources import find_config
+
+    types = {}
+    for name, adapter in recipe.adapters.items():
+        try:
+            path = find_config(adapter.config)
+        except ConfigError as exc:
+            raise ConfigError(f"{source}: adapters.{name}.config: {exc}") from None
+        sets = [f"{k}={json.dumps(v)}" for k, v in adapter.overrides.items()]
+        kind = (apply_overrides(load_yaml(path), sets).get("adapter") or {}).get("type")
+        if not isinstance(kind, str):
+            raise ConfigError(f"{source}: adapters.{name}.config: {path} has no adapter.type; point it at a "
+                              "`vgmvs adapt` config")
+        types[name] = kind
+    return types
+
+
+def round_config(first: dict[str, Any], rounds: list[Round], k: int, *, init: str, minutes: float,
+                 source: str = "<recipe>") -> dict[str, Any]:
+    """Round ``k``'s (0-based) scene-train config, from the first stage's (``first``, as DIR/pretrain.yaml holds
+    it): the same view sets plus the on-loop sets of rounds 0..k, each drawn with its ``view_weight``, the round's
+    ``train`` fields over the first stage's, started from ``init`` (the previous stage's weights) for ``minutes``."""
+    from vgmvs_pretrain.config import StandInConfig
+
+    upto = rounds[:k + 1]
+    train = merged(first["train"], rounds[k].train)
+    train.update(init=init, time_budget_min=minutes,
+                 view_weights={**first["train"].get("view_weights", {}), **{r.name: r.view_weight for r in upto}})
+    data = {**first, "extra_views": [*first.get("extra_views", []), *(r.name for r in upto)], "train": train}
+    try:
+        return StandInConfig.model_validate(data).model_dump(mode="json")
+    except ValidationError as err:
+        raise ConfigError(format_validation_error(source, f"rounds[{k}]", err)) from None
