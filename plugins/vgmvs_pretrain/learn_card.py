@@ -136,7 +136,7 @@ def _stage_section(out: Path, log: dict, stage: str, folder: Path, view_set: str
         f"- lr {train.get('lr')}, batch {train.get('batch_size')}, ε {train.get('eps_point_mm')} mm and "
         f"{train.get('eps_rot_deg')}° annealed over {train.get('anneal_fraction')}, p_rotation "
         f"{train.get('p_rotation')}, seed {train.get('seed')}",
-        f"- minutes: {train.get('time_budget_min')} planned, "
+        f"- minutes: {train.get('time_budget_min', float('nan')):.1f} planned (optimiser steps), "
         + (f"{summary['train_minutes']:.1f} trained" if "train_minutes" in summary else "? trained")
         + (f", {step['wall_s'] / 60:.1f} wall / {step['cpu_s'] / 60:.1f} CPU for the step (evaluations included)"
            if step else "")

@@ -115,7 +115,8 @@ def test_a_box_that_refuses_nearly_every_view_ends_the_shard_with_a_reason_not_a
 def test_vgmvs_learn_on_the_franka_fake_records_its_views_with_the_arm_and_writes_the_run(
         fake_franky, hw_registry, monkeypatch, tmp_path, capsys):
     """The whole command with a real arm in the run config (a taught target, the cell's safety box): the views
-    are recorded, not rendered, the drawn views outside the box refused; model, anchor, Sim(3) and run.yaml."""
+    are recorded, not rendered, the drawn views outside the box refused, the recipe's on-loop round skipped (no
+    free camera on a cell); model, anchor, both adapters and their run configs."""
     import json
 
     import yaml
@@ -154,10 +155,13 @@ def test_vgmvs_learn_on_the_franka_fake_records_its_views_with_the_arm_and_write
     printed = capsys.readouterr()
     assert rc == 0, printed.err
     assert "a real cell: the arm records the views" in printed.out
+    assert "on-loop rounds skipped (loop_a): a real cell has no free camera to drive" in printed.out
+    assert not (out / "data" / "loop_a").exists() and not (out / "work" / "round_1").exists()
     views = json.loads((out / "views.json").read_text())[0]
     assert views["recorded"] == 10 and views["refused"] > 0
     assert all(np.all(m[1][:3, 3] >= lo - 1e-9) and np.all(m[1][:3, 3] <= hi + 1e-9)
                for m in fake_franky.last.moves)  # the spiral's connection: its moves stayed inside too
-    for name in ("model.safetensors", "anchors/taught.json", "sim3.json", "run.yaml", "MODEL_CARD.md"):
+    for name in ("model.safetensors", "anchors/taught.json", "sim3.json", "finetune.safetensors", "run.yaml",
+                 "run_sim3.yaml", "MODEL_CARD.md"):
         assert (out / name).is_file(), name
     assert "recorded by the arm behind the run config's safety limits: 10 views" in (out / "MODEL_CARD.md").read_text()
