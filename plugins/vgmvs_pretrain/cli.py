@@ -125,6 +125,17 @@ def cmd_scene_data(args) -> int:
     return 0
 
 
+def _terminate_as_interrupt() -> None:
+    """SIGTERM (``kill``, a job scheduler) stops training as Ctrl-C does: the steps since the last checkpoint are
+    saved. A job started in the background by a script ignores SIGINT, so SIGTERM is how one stops it."""
+    import signal
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, interrupt)
+
+
 def cmd_scene_train(args) -> int:
     from vgmvs_adapters.train import init_distributed
 
@@ -133,6 +144,7 @@ def cmd_scene_train(args) -> int:
 
     cfg = load_stand_in_config(args.config, args.overrides)
     out = Path(args.out)
+    _terminate_as_interrupt()
     dist = init_distributed(cfg.train.backend)  # under torchrun rank 0 renders, the others wait
     try:
         if dist.main:

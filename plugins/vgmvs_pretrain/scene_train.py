@@ -509,60 +509,66 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     bar = tqdm(total=round(budget), initial=round(elapsed), desc="stand-in", unit="s",
                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total_fmt} s [{elapsed}<{remaining}{postfix}]",
                disable=not (progress and dist.main))
-    while elapsed < budget:
-        t0 = time.perf_counter()
-        frac = elapsed / budget
-        lr = tc.lr * min(1.0, (step + 1) / max(1, tc.warmup_steps)) * 0.5 * (1 + math.cos(math.pi * frac))
-        eps_p = _anneal(tc.eps_point_mm, frac / tc.anneal_fraction)
-        eps_r = _anneal(tc.eps_rot_deg, frac / tc.anneal_fraction)
-        for group in opt.param_groups:
-            group["lr"] = lr
-        if ref_sets is None:
-            b = make_batch(tasks, rng, local_batch, tc.p_identity, tc.p_swap, tc.p_rotation, tc.r_rotation_deg,
-                           with_depth=with_depth)
-        else:
-            b = make_mixed_batch(tasks, ref_sets, rng, local_batch, tc)
-        x = to_input(torch, b.images)
-        x = photometric_jitter(torch, x, rng)
-        pasted = paste_occluders(x, rng, tc.p_occluder, np.where(b.swapped, 0, 1))
-        out = pose_step(x.to(device, non_blocking=True))
-        enc = (out[0] if with_depth else out)[:, 1]
-        labels = (torch.from_numpy(a).to(device, non_blocking=True) for a in (b.swapped, b.R, b.t, b.points))
-        loss, terms = stand_in_loss(enc, *labels, eps_p / 1000.0 / scale, math.radians(eps_r),
-                                    tc.rot_weight, tc.qnorm_weight)
-        if with_depth:  # the dense auxiliary loss; a pasted box is not the scene, so its pixels carry no label
-            b.depth[pasted] = 0.0
-            terms["depth"] = depth_loss(out[1], torch.from_numpy(b.depth).to(device))
-            loss = loss + tc.depth_weight * terms["depth"]
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), tc.grad_clip)
-        opt.step()
-        step += 1
-        if device.type == "cuda":  # the step's kernels are queued: its time is when they are done
-            torch.cuda.synchronize(device)
-        dt = time.perf_counter() - t0
-        if dist.enabled:  # every rank takes the slowest rank's time: the same schedule and the same stop
-            slowest = torch.tensor([dt], dtype=torch.float64)
-            torch.distributed.all_reduce(slowest, op=torch.distributed.ReduceOp.MAX)
-            dt = float(slowest)
-        elapsed += dt
-        bar.update(dt)
-        bar.set_postfix(loss=f"{loss.item():.3f}", step=step)
-        if not dist.main:
-            continue
-        with open(log_path, "a") as f:
-            f.write(f"{step},{elapsed:.1f},{lr:.3e},{eps_p:.4f},{eps_r:.4f},{loss.item():.5f},"
-                    f"{terms['point'].item():.5f},{terms['rot'].item():.5f},{terms['qnorm'].item():.5f},"
-                    f"{terms['depth'].item() if with_depth else 0.0:.5f}\n")
-        if elapsed - last_ckpt >= tc.checkpoint_minutes * 60:
+    try:
+        while elapsed < budget:
+            t0 = time.perf_counter()
+            frac = elapsed / budget
+            lr = tc.lr * min(1.0, (step + 1) / max(1, tc.warmup_steps)) * 0.5 * (1 + math.cos(math.pi * frac))
+            eps_p = _anneal(tc.eps_point_mm, frac / tc.anneal_fraction)
+            eps_r = _anneal(tc.eps_rot_deg, frac / tc.anneal_fraction)
+            for group in opt.param_groups:
+                group["lr"] = lr
+            if ref_sets is None:
+                b = make_batch(tasks, rng, local_batch, tc.p_identity, tc.p_swap, tc.p_rotation, tc.r_rotation_deg,
+                               with_depth=with_depth)
+            else:
+                b = make_mixed_batch(tasks, ref_sets, rng, local_batch, tc)
+            x = to_input(torch, b.images)
+            x = photometric_jitter(torch, x, rng)
+            pasted = paste_occluders(x, rng, tc.p_occluder, np.where(b.swapped, 0, 1))
+            out = pose_step(x.to(device, non_blocking=True))
+            enc = (out[0] if with_depth else out)[:, 1]
+            labels = (torch.from_numpy(a).to(device, non_blocking=True) for a in (b.swapped, b.R, b.t, b.points))
+            loss, terms = stand_in_loss(enc, *labels, eps_p / 1000.0 / scale, math.radians(eps_r),
+                                        tc.rot_weight, tc.qnorm_weight)
+            if with_depth:  # the dense auxiliary loss; a pasted box is not the scene, so its pixels carry no label
+                b.depth[pasted] = 0.0
+                terms["depth"] = depth_loss(out[1], torch.from_numpy(b.depth).to(device))
+                loss = loss + tc.depth_weight * terms["depth"]
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), tc.grad_clip)
+            opt.step()
+            step += 1
+            if device.type == "cuda":  # the step's kernels are queued: its time is when they are done
+                torch.cuda.synchronize(device)
+            dt = time.perf_counter() - t0
+            if dist.enabled:  # every rank takes the slowest rank's time: the same schedule and the same stop
+                slowest = torch.tensor([dt], dtype=torch.float64)
+                torch.distributed.all_reduce(slowest, op=torch.distributed.ReduceOp.MAX)
+                dt = float(slowest)
+            elapsed += dt
+            bar.update(dt)
+            bar.set_postfix(loss=f"{loss.item():.3f}", step=step)
+            if not dist.main:
+                continue
+            with open(log_path, "a") as f:
+                f.write(f"{step},{elapsed:.1f},{lr:.3e},{eps_p:.4f},{eps_r:.4f},{loss.item():.5f},"
+                        f"{terms['point'].item():.5f},{terms['rot'].item():.5f},{terms['qnorm'].item():.5f},"
+                        f"{terms['depth'].item() if with_depth else 0.0:.5f}\n")
+            if elapsed - last_ckpt >= tc.checkpoint_minutes * 60:
+                save_checkpoint()
+                last_ckpt = elapsed
+            if elapsed - last_eval >= tc.eval_minutes * 60:
+                r = log_eval()
+                bar.write(f"step {step} ({elapsed / 60:.1f} min): t rel by bin {np.round(r['t_rel_by_bin'], 2)}, "
+                          f"r rel by bin {np.round(r['r_rel_by_bin'], 2)}")
+                last_eval = elapsed
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM: keep the steps made since the last checkpoint
+        if dist.main and not dist.enabled:  # DDP ranks may stand at different steps: they keep the last one
             save_checkpoint()
-            last_ckpt = elapsed
-        if elapsed - last_eval >= tc.eval_minutes * 60:
-            r = log_eval()
-            bar.write(f"step {step} ({elapsed / 60:.1f} min): t rel by bin {np.round(r['t_rel_by_bin'], 2)}, "
-                      f"r rel by bin {np.round(r['r_rel_by_bin'], 2)}")
-            last_eval = elapsed
+            bar.write(f"interrupted at step {step}: checkpoint saved; the same command resumes")
+        raise
     bar.close()
     for rig in rigs:
         rig.close()

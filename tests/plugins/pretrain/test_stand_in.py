@@ -161,8 +161,31 @@ def test_scene_data_is_seeded_resumable_and_trains(tmp_path, monkeypatch):
     assert evals == sorted(evals) and evals[0] == 0 and evals[-1] == second["steps"] and len(evals) >= 3
     assert len(json.loads(lines[-1])["t_rel_by_bin"]) == 6
     _check_per_task_errors(tmp_path / "run", out / "val" / "ram_insertion")
+    _check_an_interrupt_keeps_its_steps(monkeypatch, longer, out, tmp_path / "run", second["steps"])
     with pytest.raises(FileNotFoundError, match="scene-dagger"):  # on-loop views are made, not rendered here
         train(cfg.model_copy(update={"extra_views": ["on_loop"]}), out, tmp_path / "run2", progress=False)
+
+
+def _check_an_interrupt_keeps_its_steps(monkeypatch, cfg, data, run, steps_done: int) -> None:
+    """Ctrl-C in the third step from here: the two steps made since the last checkpoint are saved."""
+    import torch
+    from vgmvs_pretrain import scene_loss, scene_train
+
+    loss, calls = scene_loss.stand_in_loss, []
+
+    def interrupted_loss(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return loss(*args, **kwargs)
+
+    monkeypatch.setattr(scene_loss, "stand_in_loss", interrupted_loss)  # train() imports it when it starts
+    # no checkpoint falls due in these steps: only the interrupt can save them
+    longer = cfg.model_copy(update={"train": cfg.train.model_copy(update={"time_budget_min": 10.0,
+                                                                         "checkpoint_minutes": 60.0})})
+    with pytest.raises(KeyboardInterrupt):
+        scene_train.train(longer, data, run, progress=False)
+    assert torch.load(run / "checkpoint.pt", weights_only=False)["step"] == steps_done + 2
 
 
 def _check_per_task_errors(run, val_dir) -> None:
