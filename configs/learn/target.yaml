@@ -63,14 +63,18 @@ workers: 2  # processes rendering the views (simulation)
 # (the weights must sum below 1). The training budget is split by budget_share; the first stage takes the rest.
 # `train` is scene-train's train section over the first stage's (learn sets init, time_budget_min, view_weights).
 # `--set recipe.rounds=[]` trains the first stage only.
-rounds:  # measured at RAM insertion's held-out ref7 as 12 + 8 + 8 training minutes (docs/scene_map.md)
+rounds:  # measured at RAM insertion's held-out ref7 as 12 + 8 + 8 + 8 training minutes (docs/scene_map.md)
   - {name: dagger_1, shards: 4, starts_per_shard: 10, seed: 404, kind_probs: [0.2, 0.4, 0.4], view_weight: 0.3,
-     budget_share: 0.286, train: {eps_point_mm: [1, 0.3], eps_rot_deg: [0.6, 0.3], anneal_fraction: 0.5,
+     budget_share: 0.222, train: {eps_point_mm: [1, 0.3], eps_rot_deg: [0.6, 0.3], anneal_fraction: 0.5,
                                   lr: 1.5e-4, p_rotation: 0.25, seed: 7}}
   # driven by the first round's weights (measured with dagger_1 at 0.15 and dagger_2 at 0.25 in this stage)
   - {name: dagger_2, shards: 4, starts_per_shard: 10, seed: 505, kind_probs: [0.1, 0.4, 0.5], view_weight: 0.25,
-     budget_share: 0.286, train: {eps_point_mm: [0.6, 0.3], eps_rot_deg: [0.4, 0.3], anneal_fraction: 0.5,
+     budget_share: 0.222, train: {eps_point_mm: [0.6, 0.3], eps_rot_deg: [0.4, 0.3], anneal_fraction: 0.5,
                                   lr: 1.2e-4, p_rotation: 0.25, seed: 8}}
+  # large-start heavy: it removed the second fixed point rounds 1-2 left (measured with the weights 0.1 / 0.15 / 0.25)
+  - {name: dagger_3, shards: 4, starts_per_shard: 10, seed: 606, kind_probs: [0.0, 0.3, 0.7], view_weight: 0.25,
+     budget_share: 0.222, train: {eps_point_mm: [0.6, 0.3], eps_rot_deg: [0.4, 0.3], anneal_fraction: 0.5,
+                                  lr: 1.2e-4, p_rotation: 0.25, seed: 9}}
 
 # the estimator of DIR/run.yaml when the run config has no vggt_omega one (learn sets checkpoint, anchored, anchor)
 estimator: {type: vggt_omega, long_side: 160, threads: 1}
