@@ -33,9 +33,9 @@ pretrain:
       r_local_deg: [0.02, 3.0]
       t_orbit_m: [0.0003, 0.03]
       r_orbit_deg: [0.02, 1.0]
-    approach:  # the coarse regime of large starts
+    approach:  # the coarse regime of large starts (at ref7 1 shard left 2 of 5 large starts colliding, 4 shards 1)
       seed: 2
-      shards_per_task: 1
+      shards_per_task: 4
       views_per_shard: 500
       p_approach: 1.0
       t_approach_m: [0.1, 0.32]

@@ -37,7 +37,7 @@ def test_the_recipe_becomes_a_scene_train_config_with_the_task_the_input_size_an
     assert cfg.train.init == "/m.safetensors" and cfg.train.lr == pytest.approx(2e-4)
     assert cfg.train.p_rotation == 0.25 and cfg.train.anneal_fraction == 0.6
     assert tuple(cfg.train.eps_point_mm) == (2.0, 0.3) and tuple(cfg.train.eps_rot_deg) == (1.0, 0.3)
-    assert n_views(cfg) == (6 + 1 + 2 + 1) * 500
+    assert n_views(cfg) == (6 + 1 + 2 + 4) * 500
     e = recipe.estimate
     onloop = sum(r.shards * r.starts_per_shard for r in recipe.rounds) * e.s_per_start / 60
     fits = sum(e.adapter_min.values())
@@ -62,7 +62,7 @@ def test_the_recipe_refuses_what_the_command_sets_and_rotations_on_a_cell():
     with pytest.raises(ConfigError, match="a real cell has no wide render"):
         pretrain_config(_recipe(["cell.pretrain.train.p_rotation=0.25"]), task="t", run_config="r.yaml",
                         budget_min=60, cell=True)
-    with pytest.raises(ConfigError, match=r"--budget-min 8: not above the other steps' estimate \(17\.8 min: .*"
+    with pytest.raises(ConfigError, match=r"--budget-min 8: not above the other steps' estimate \(18\.9 min: .*"
                                           r"on-loop views 6\.0, .*sim3 1\.4, finetune 3\.0"):
         pretrain_config(_recipe(), task="t", run_config="r.yaml", budget_min=8, cell=False)
 
