@@ -41,7 +41,7 @@ def test_the_recipe_becomes_a_scene_train_config_with_the_task_the_input_size_an
     e = recipe.estimate
     onloop = sum(r.shards * r.starts_per_shard for r in recipe.rounds) * e.s_per_start / 60
     fits = sum(e.adapter_min.values())
-    others = 5000 / e.render_views_per_s / 60 + onloop + e.anchor_min + e.spiral_min + fits
+    others = n_views(cfg) / e.render_views_per_s / 60 + onloop + e.anchor_min + e.spiral_min + fits
     first_share = 1 - sum(r.budget_share for r in recipe.rounds)
     assert cfg.train.time_budget_min == pytest.approx((60 - others) * first_share, abs=1e-3)
 
