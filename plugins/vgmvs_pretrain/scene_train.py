@@ -548,7 +548,7 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
                 torch.distributed.all_reduce(slowest, op=torch.distributed.ReduceOp.MAX)
                 dt = float(slowest)
             elapsed += dt
-            bar.update(dt)
+            bar.update(min(dt, max(0.0, bar.total - bar.n)))  # the last step overshoots the budget
             bar.set_postfix(loss=f"{loss.item():.3f}", step=step)
             if not dist.main:
                 continue
