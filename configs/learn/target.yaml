@@ -91,14 +91,14 @@ run_adapter: finetune
 
 # wall minutes of the steps other than training; the training gets --budget-min less their sum
 # TODO(lead): replace with `vgmvs learn`'s own measurements (each MODEL_CARD.md lists every step's minutes)
-estimate:
-  render_views_per_s: 24.2  # docs/stand_in.md: 12 000 rig views in 496 s on 2 processes
-  s_per_start: 3.0  # on-loop views, seconds per start on 2 workers: the lead's round, 40 starts in 119 s
-  anchor_min: 0.5  # TODO(lead): not measured (one scene build, one capture, the estimator built once)
-  spiral_min: 3.5  # docs/scene_map.md, ref7's spiral
+estimate:  # measured by `vgmvs learn` at RAM insertion's held-out ref0 (runs' MODEL_CARD.md), quiet 2-core machine
+  render_views_per_s: 35.0  # 6 500 views in 3.1 min on 2 processes
+  s_per_start: 2.7  # on-loop views: 40 starts in 1.6-2.0 min
+  anchor_min: 0.1
+  spiral_min: 2.1
   adapter_min:
-    sim3: 1.4  # docs/scene_map.md, ref7's Sim(3) fit
-    finetune: 3.0  # NOT MEASURED by learn: docs/scene_map.md's head-only row, 5.5 CPU-min on 2 threads ~ 3 wall-min
+    sim3: 0.3
+    finetune: 1.4
 
 # On a real cell (a robot that is not rendered, e.g. robot.type franka or ur with a taught target) the views are
 # recorded by the arm: these values are merged over the ones above (a mapping merges key by key).

@@ -62,8 +62,9 @@ def test_the_recipe_refuses_what_the_command_sets_and_rotations_on_a_cell():
     with pytest.raises(ConfigError, match="a real cell has no wide render"):
         pretrain_config(_recipe(["cell.pretrain.train.p_rotation=0.25"]), task="t", run_config="r.yaml",
                         budget_min=60, cell=True)
-    with pytest.raises(ConfigError, match=r"--budget-min 8: not above the other steps' estimate \(18\.9 min: .*"
-                                          r"on-loop views 6\.0, .*sim3 1\.4, finetune 3\.0"):
+    # the message names every part of the estimate (their values are the shipped recipe's, measured)
+    with pytest.raises(ConfigError, match=r"--budget-min 8: not above the other steps' estimate \([\d.]+ min: "
+                                          r"views [\d.]+, on-loop views [\d.]+, .*sim3 [\d.]+, finetune [\d.]+"):
         pretrain_config(_recipe(), task="t", run_config="r.yaml", budget_min=8, cell=False)
 
 
