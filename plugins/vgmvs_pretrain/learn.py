@@ -216,6 +216,13 @@ class Stage:
                 and safetensors_problem(self.weights) is None)
 
 
+def _shards_written(folder: Path, shards: int) -> bool:
+    """A view set's folder holds its reference and shards 0..shards-1 (scene_data's layout)."""
+    from vgmvs_pretrain.scene_data import shard_file
+
+    return (folder / "reference.npz").is_file() and all(shard_file(folder, k).is_file() for k in range(shards))
+
+
 def _same_file(a: Path, b: Path) -> bool:
     from vgmvs_pretrain.learn_card import sha256
 
@@ -299,10 +306,11 @@ class Learn:
         if not self.args.resume:
             raise ConfigError(f"{self.out}: holds a learn run already; add --resume to continue it, or choose "
                               "another --out")
-        before = json.loads(path.read_text()).get("settings", {})
+        doc = json.loads(path.read_text())
+        before = doc.get("settings", {})
         diff = [k for k in settings if before.get(k) != settings[k]]
         if diff:
-            command = json.loads(path.read_text()).get("command")
+            command = doc.get("command")
             raise ConfigError(f"--resume: {self.out} was started with other settings ({', '.join(diff)} differ); "
                               f"rerun its own command ({command} --resume) or choose another --out")
 
@@ -420,14 +428,9 @@ class Learn:
         return view_sets(self.pretrain())
 
     def views_done(self) -> bool:
-        from vgmvs_pretrain.scene_data import shard_file
-
         if not self._anchor_json().is_file():
             return False
-        data = self.out / "data"
-        return all((data / s / self.name / "reference.npz").is_file()
-                   and all(shard_file(data / s / self.name, k).is_file() for k in range(n))
-                   for s, (_, n) in self._view_sets().items())
+        return all(_shards_written(self.out / "data" / s / self.name, n) for s, (_, n) in self._view_sets().items())
 
     def make_views(self) -> None:
         cfg = self.pretrain()
@@ -489,10 +492,7 @@ class Learn:
         return self.out / "data" / r.name / self.name
 
     def onloop_done(self, r) -> bool:
-        from vgmvs_pretrain.scene_data import shard_file
-
-        folder = self._onloop_dir(r)
-        return (folder / "reference.npz").is_file() and all(shard_file(folder, k).is_file() for k in range(r.shards))
+        return _shards_written(self._onloop_dir(r), r.shards)
 
     def make_onloop_views(self, i: int) -> None:
         """Round i's on-loop views (``vgmvs pretrain scene-dagger``): free-camera loops in the run's scene driven
