@@ -29,7 +29,7 @@ import yaml
 MODELS = {"ram_insertion": "models/vggt_omega_small_scenes/model.safetensors",
           "cable_picking": "models/vggt_omega_small_scenes_cables/model.safetensors",
           "cable_insertion": "models/vggt_omega_small_scenes_cables/model.safetensors"}
-SEED = 33_033  # the held-out draw; the reference-set training data uses seeds 10 and 10 + 1_000_003
+SEED = 33_033  # the held-out draw; the (removed) reference-set training data used seeds 10 and 10 + 1_000_003
 
 
 def variant_scene(scene_yaml: Path, rig, T_w_c0: np.ndarray, look_at: np.ndarray, name: str) -> dict:

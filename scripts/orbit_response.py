@@ -15,7 +15,9 @@ perfect Sim(3), as ``vgmvs pretrain scene-loop`` does), and prints what one PBVS
 A model that stops on a 2 deg orbit with a gain near 0 has a dead zone there; one with a gain of 0.3 would
 still converge, slowly.
 
-    python scripts/orbit_response.py configs/ram_insertion.yaml --weights W [--references DIR] [--json F]
+    python scripts/orbit_response.py configs/ram_insertion.yaml --weights W [--json F]
+
+(``--references DIR``, the held-out reference-set shards of the pair-reading runs, was removed with them.)
 """
 
 from __future__ import annotations
@@ -54,8 +56,7 @@ def _probes(p: np.ndarray) -> list[tuple[str, float, np.ndarray]]:
     return probes
 
 
-def response(run_config: str, weights: str, references: str | None = None,
-             model_hw: tuple[int, int] = (128, 160)) -> dict:
+def response(run_config: str, weights: str, model_hw: tuple[int, int] = (128, 160)) -> dict:
     import torch
     from vgmvs_pretrain.datagen import mean_point_distance, resize_like_estimator
     from vgmvs_pretrain.scene_rig import TaskSceneRig
@@ -65,15 +66,7 @@ def response(run_config: str, weights: str, references: str | None = None,
     torch.set_num_threads(2)
     model = load_checkpoint(weights).eval()
     rig = TaskSceneRig(run_config)
-    goals = [(rig.T_w_c0, rig.look_at)]
-    if references is not None:
-        goals = []
-        for path in sorted(Path(references).glob("ref_*.npz")):
-            with np.load(path) as z:
-                goals.append((z["T_w_c0"], z["look_at"]))
-        if not goals:
-            rig.close()
-            raise FileNotFoundError(f"{references}: no reference shards (ref_*.npz)")
+    goals = [(rig.T_w_c0, rig.look_at)]  # the task's own reference (the reference-set shards went with pair reading)
     rows = []
     try:
         for g, (T_w_c0, look_at) in enumerate(goals):
@@ -121,10 +114,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("config", help="task run config (its scene and camera)")
     ap.add_argument("--weights", required=True, help="stand-in model (.safetensors)")
-    ap.add_argument("--references", help="folder of reference shards (ref_*.npz); default: the task's own reference")
     ap.add_argument("--json", help="also write every probe's figures to this file")
     args = ap.parse_args()
-    result = response(args.config, args.weights, args.references)
+    result = response(args.config, args.weights)
     print(f"{args.weights} on {result['references']} reference(s) of {args.config}:")
     print(table(result))
     if args.json:

@@ -96,20 +96,10 @@ def stand_in_data(cfg, data_dir: Path, workers: int, progress: bool = True) -> d
     from vgmvs_pretrain.scene_data import generate
 
     report = {}
-    if cfg.references is None or cfg.train.p_canonical > 0:  # else the tasks' own references are not trained on
-        report["train"] = generate(cfg.data, data_dir / "train", workers, progress)
+    report["train"] = generate(cfg.data, data_dir / "train", workers, progress)
     val_cfg = cfg.data.model_copy(update={"seed": cfg.data.seed + VAL_SEED_OFFSET,
                                           "shards_per_task": cfg.val_shards_per_task})
     report["val"] = generate(val_cfg, data_dir / "val", workers, progress)
-    if cfg.references is not None:
-        from vgmvs_pretrain import reference_data
-
-        refs, hw = cfg.references, tuple(cfg.data.model_hw)
-        report["references"] = reference_data.generate(refs, cfg.data.tasks, hw, data_dir / "references",
-                                                       refs.shards_per_task, refs.seed, workers)
-        report["val_references"] = reference_data.generate(refs, cfg.data.tasks, hw, data_dir / "val_references",
-                                                           refs.val_shards_per_task, refs.seed + VAL_SEED_OFFSET,
-                                                           workers)
     for name, extra in cfg.extra_data.items():  # same tasks as the main set, their own sampler settings
         report[name] = generate(extra.model_copy(update={"tasks": cfg.data.tasks}), data_dir / name, workers, progress)
     return report
@@ -182,15 +172,6 @@ def cmd_scene_eval(args) -> int:
     model = load_checkpoint(args.weights)
     result = {"plain": evaluate(torch, model, val, cfg.train.eval_views),
               "symmetric": evaluate(torch, model, val, cfg.train.eval_views, symmetric=True)}
-    if cfg.references is not None:  # the held-out references (the pair-reading curve's set)
-        from vgmvs_pretrain.reference_views import ReferenceSets
-
-        refs = ReferenceSets(data_dir / "val_references", list(cfg.data.tasks), cfg.references.val_shards_per_task,
-                             cfg.train.points).shards
-        n = cfg.references.views_per_reference
-        result = {"held_out_references": {"plain": evaluate(torch, model, refs, n),
-                                          "symmetric": evaluate(torch, model, refs, n, symmetric=True)},
-                  "canonical": result}
     print(json.dumps(result, indent=2))
     return 0
 
@@ -199,7 +180,7 @@ def cmd_scene_loop(args) -> int:
     from vgmvs_pretrain.free_loop import run
 
     report = run(args.run_config, args.weights, starts=args.starts, kind=args.kind, seed=args.seed,
-                 symmetric=args.symmetric, references=args.references)
+                 symmetric=args.symmetric)
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
     print(json.dumps({k: v for k, v in report.items() if k != "trials"}, indent=2))
@@ -217,8 +198,6 @@ def cmd_scene_dagger(args) -> int:
     if min(args.kind_probs) < 0 or abs(sum(args.kind_probs) - 1.0) > 1e-6:
         print(f"error: --kind-probs {' '.join(f'{p:g}' for p in args.kind_probs)}: shares must be >= 0 and sum to 1")
         return 2
-    if args.to_references:
-        return _dagger_to_references(cfg, args)
     for task, run_config in cfg.data.tasks.items():
         task_dir = Path(args.out) / "data" / args.name / task
         report = collect(run_config, args.weights, task_dir, args.shards, seed=args.seed,
@@ -226,30 +205,6 @@ def cmd_scene_dagger(args) -> int:
                          model_hw=tuple(cfg.data.model_hw), workers=args.workers)
         print(f"{task}: " + json.dumps(report))
     print(f"add them to training with --set 'extra_views=[{args.name}]'")
-    return 0
-
-
-def _dagger_to_references(cfg, args) -> int:
-    """scene-dagger --to-references: on-loop views toward each training reference (never a held-out one)."""
-    from vgmvs_pretrain import reference_dagger
-
-    if cfg.references is None:
-        print("error: --to-references needs a config with references: (the training references to servo to)")
-        return 2
-    shards = min(args.shards, cfg.references.shards_per_task)
-    data = Path(args.out) / "data"
-    for task, run_config in cfg.data.tasks.items():
-        try:
-            report = reference_dagger.collect(run_config, args.weights, data / "references" / task,
-                                              data / args.name / task, shards, seed=args.seed,
-                                              starts_per_shard=args.starts_per_shard,
-                                              kind_probs=tuple(args.kind_probs), model_hw=tuple(cfg.data.model_hw),
-                                              workers=args.workers)
-        except FileNotFoundError as err:
-            print(f"error: {err}")
-            return 2
-        print(f"{task}: " + json.dumps(report))
-    print(f"add them to training with --set 'extra_references=[{args.name}]'")
     return 0
 
 
@@ -286,22 +241,6 @@ def cmd_export(args) -> int:
 
     info = export_weights(Path(args.checkpoint), Path(args.out), args.preset)
     print(f"{args.out}: the model of {args.checkpoint} at step {info['step']} ({info['train_minutes']:.1f} min)")
-    return 0
-
-
-def cmd_grow(args) -> int:
-    from vgmvs_pretrain.grow import grow
-
-    if not Path(args.weights).exists():
-        print(f"error: {args.weights}: no such file")
-        return 2
-    try:
-        info = grow(args.weights, args.preset, Path(args.out))
-    except ValueError as err:
-        print(f"error: {args.weights}: {err}")
-        return 2
-    print(f"{args.out}: {info['source_preset']} grown into {info['preset']} ({info['copied']} tensors copied, "
-          f"{info['new']} new)")
     return 0
 
 
@@ -361,8 +300,6 @@ def register(subparsers) -> None:
                    help="near: 10-40 mm / 1-4 deg; small / large: the benchmark's start poses")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--symmetric", action="store_true", help="average f(I0, I) with f(I, I0)^-1")
-    q.add_argument("--references", default=None, metavar="DIR",
-                   help="servo to the references of these shards (e.g. OUT/data/val_references/TASK), not the task's")
     q.add_argument("--json", default=None, help="also write the report (with every trial) to this file")
     q.set_defaults(func=cmd_scene_loop)
     q = sub.add_parser("scene-dagger", help="servo a free camera with a model, keep the visited states as views")
@@ -376,9 +313,6 @@ def register(subparsers) -> None:
     q.add_argument("--kind-probs", type=float, nargs=3, default=[0.2, 0.45, 0.35],
                    metavar=("NEAR", "SMALL", "LARGE"),
                    help="shares of near / small / large starts (sum 1); large-heavy rounds visit far, tilted states")
-    q.add_argument("--to-references", action="store_true",
-                   help="servo to each training reference (data/references/TASK) instead of the task's own; "
-                        "shards in the reference layout, for extra_references")
     q.set_defaults(func=cmd_scene_dagger)
     q = sub.add_parser("scene-curve", help="a stand-in run's held-out error per bin over training (markdown)")
     q.add_argument("run", help="the run folder (holds eval_log.jsonl)")
@@ -389,11 +323,6 @@ def register(subparsers) -> None:
     q.add_argument("--out", required=True, help="weights file to write (.safetensors)")
     q.add_argument("--preset", default="vggt_omega_small", help="preset recorded in the file's metadata")
     q.set_defaults(func=cmd_export)
-    q = sub.add_parser("grow", help="a trained model as the start of a deeper preset (new layers near identity)")
-    q.add_argument("weights", help="model .safetensors of the smaller preset")
-    q.add_argument("--preset", default="vggt_omega_small_pair", help="the deeper preset")
-    q.add_argument("--out", required=True, help="weights file to write (.safetensors)")
-    q.set_defaults(func=cmd_grow)
 
     q = sub.add_parser("engine-bench", help="time the data-engine candidates (TinyRenderer, EGL, keyframe synthesis)")
     q.add_argument("run_config", nargs="?", default="configs/ram_insertion_oracle.yaml",

@@ -60,7 +60,7 @@ class PretrainConfig(_Strict):
 
 
 def _load_by_name_or_file(path: str | Path | None) -> tuple[Path | None, dict]:
-    """A config file or a bundled config's name (``pretrain/vggt_omega_small_pairs``), read, with its input
+    """A config file or a bundled config's name (``pretrain/vggt_omega_small_scenes``), read, with its input
     paths (run configs, start weights) resolved as ``vgmvs run`` resolves them: from the config's folder, the
     current directory, then the bundled data, so a bundled config runs from any folder and from a wheel."""
     from vgmvs.config import load_yaml
@@ -70,7 +70,7 @@ def _load_by_name_or_file(path: str | Path | None) -> tuple[Path | None, dict]:
         return None, {}
     path = find_config(str(path))  # BundledDataError (one line) for a name that is neither
     data = load_yaml(path)
-    sections = ("data", "extra_data", "references", "train")
+    sections = ("data", "extra_data", "train")
     return path, resolve_config_paths(data, path.parent, sections)
 
 
@@ -114,8 +114,9 @@ class SceneDataConfig(_Strict):
 
 
 class ReferenceSpread(_Strict):
-    """How far a drawn reference is from the task's own (``references.py``): the targets a user could teach in
-    the task's workspace. Offsets are in the target TCP frame (x, y across the approach axis z)."""
+    """How far a drawn reference is from the task's own (``references.py``; ``scripts/heldout_bench.py`` draws its
+    held-out references with it): the targets a user could teach in the task's workspace. Offsets are in the
+    target TCP frame (x, y across the approach axis z)."""
 
     along_mm: float = Field(45.0, ge=0)  # the target moved along the TCP x axis (the slot, the holder), uniform ±
     across_mm: float = Field(25.0, ge=0)  # and along its y axis, uniform ±
@@ -124,25 +125,6 @@ class ReferenceSpread(_Strict):
     standoff: tuple[float, float] = (0.5, 2.0)  # camera distance to the look-at point, x the task's, log-uniform
     yaw_deg: float = Field(180.0, ge=0, le=180)  # turn about the approach axis through the look-at point, uniform ±
     tilt_deg: float = Field(15.0, ge=0, le=60)  # tilt about an axis across it, uniform in [0, tilt_deg]
-
-
-class ReferenceSetConfig(_Strict):
-    """Many references per task: shard k is one reference drawn over the task's workspace (``spread``) and a
-    cluster of ``views_per_reference`` views around it, drawn by the ``views`` sampler relative to that reference,
-    each view with its depth (``reference_data.py``). Held-out references: the same draw with seed + 1_000_003."""
-
-    seed: int = 10
-    shards_per_task: int = Field(96, ge=1)  # training references per task
-    val_shards_per_task: int = Field(8, ge=1)  # held-out references per task (never trained on)
-    views_per_reference: int = Field(40, ge=2)
-    spread: ReferenceSpread = ReferenceSpread()
-    views: SceneDataConfig = SceneDataConfig(p_approach=0.3, p_orbit=0.3)  # only the sampler fields are used
-    # the moved target: in this share of the shards every view sees the dynamic body displaced (the camera moved
-    # with it, so the label relative to the object is unchanged and only the rest of the scene shifts).
-    # The draw is this project's own (uniform magnitude, any direction, uniform yaw), not the bench's
-    p_moved: float = Field(0.25, ge=0, le=1)
-    moved_mm: tuple[float, float] = (0.0, 70.0)
-    moved_yaw_deg: float = Field(10.0, ge=0)
 
 
 class StandInTrainConfig(_Strict):
@@ -174,12 +156,6 @@ class StandInTrainConfig(_Strict):
     # share of the view draws given to a named view set (of extra_data / extra_views), e.g. {dagger: 0.3}: the
     # rest go uniformly to the other views. Empty: every view equally likely, whatever set it came from
     view_weights: dict[str, float] = {}
-    # with ``references`` (config): the share of the draws that go to the task's own reference views
-    # (data.tasks; 0: they are neither rendered nor trained on, only their held-out views are evaluated) and,
-    # of the reference-set draws, the share that pairs two views of one cluster (the first as the reference)
-    p_canonical: float = Field(0.0, ge=0, le=1)
-    p_view_pair: float = Field(0.25, ge=0, le=1)
-    p_extra_references: float = Field(0.3, ge=0, le=1)  # share of reference-set draws from extra_references
     checkpoint_minutes: float = Field(3.0, gt=0)
     eval_minutes: float = Field(6.0, gt=0)
     eval_views: int = Field(1000, ge=1)
@@ -199,13 +175,14 @@ class StandInConfig(_Strict):
     # on-loop view sets (dagger.py), made by `vgmvs pretrain scene-dagger` into data/<name>/<task>/ and added
     # to the training views as they are (they depend on the model that drove the loop, so nothing renders them here)
     extra_views: list[str] = []
-    # on-loop views to the training references (reference_dagger.py), made by `vgmvs pretrain scene-dagger
-    # --to-references` into data/<name>/<task>/ref_*.npz and drawn beside the sampled clusters
-    # (train.p_extra_references of the reference-set draws)
-    extra_references: list[str] = []
-    # many references per task (None: every view pairs with the task's own reference, as before)
-    references: ReferenceSetConfig | None = None
     train: StandInTrainConfig = StandInTrainConfig()
+
+    @property
+    def references(self) -> None:
+        """Always None: the reference-set field went with the pair-reading training (docs/bench/pair_reading/);
+        a config that sets ``references:`` is refused as an unknown field. Kept only because
+        ``learn_recipe.stand_in_config`` still reads it."""
+        return None
 
     @model_validator(mode="after")
     def _extra_sets_share_the_input_size_and_depth(self) -> StandInConfig:

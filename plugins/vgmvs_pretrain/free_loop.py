@@ -10,7 +10,6 @@ model, not the adaptation. It stops when the predicted step is below the paper's
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 
@@ -59,10 +58,8 @@ def sample_start(T_w_c0: np.ndarray, look_at_w: np.ndarray, kind: str, rng: np.r
 
 
 def run(run_config: str, weights: str, starts: int = 20, kind: str = "near", seed: int = 0,
-        symmetric: bool = False, model_hw: tuple[int, int] = (128, 160), references: str | None = None) -> dict:
-    """``kind``: ``near`` (10-40 mm, 1-4 deg, the probe's starts) or ``small`` / ``large`` (the benchmark's).
-    ``references``: a folder of reference shards (``reference_data.py``, e.g. ``OUT/data/val_references/TASK``):
-    servo to each of those references instead of the task's own, ``starts`` starts spread over them."""
+        symmetric: bool = False, model_hw: tuple[int, int] = (128, 160)) -> dict:
+    """``kind``: ``near`` (10-40 mm, 1-4 deg, the probe's starts) or ``small`` / ``large`` (the benchmark's)."""
     import torch
     from vgmvs_vggt import load_checkpoint
 
@@ -73,36 +70,21 @@ def run(run_config: str, weights: str, starts: int = 20, kind: str = "near", see
     torch.set_num_threads(2)
     model = load_checkpoint(weights).eval()
     rig = TaskSceneRig(run_config)
-    goals = [(rig.T_w_c0, rig.look_at)]
-    if references is not None:
-        shards = sorted(Path(references).glob("ref_*.npz"))
-        if not shards:
-            rig.close()
-            raise FileNotFoundError(f"{references}: no reference shards (ref_*.npz)")
-        goals = []
-        for path in shards:
-            with np.load(path) as z:
-                goals.append((z["T_w_c0"], z["look_at"]))
-
     rng = np.random.default_rng(seed)
-    rows = []
-    for g, (T_w_c0, look_at) in enumerate(goals):
-        rgb0, depth0 = rig.render(T_w_c0)
-        reference = resize_like_estimator(rgb0, model_hw)
-        scale = mean_point_distance(depth0, rig.K, rig.camera.config.far)
+    rgb0, depth0 = rig.render(rig.T_w_c0)
+    reference = resize_like_estimator(rgb0, model_hw)
+    scale = mean_point_distance(depth0, rig.K, rig.camera.config.far)
 
-        def predict(rgb, reference=reference):
-            with torch.inference_mode():
-                R, t = predict_T_c_c0(torch, model, reference, resize_like_estimator(rgb, model_hw)[None], symmetric)
-            return R[0], t[0]
+    def predict(rgb):
+        with torch.inference_mode():
+            R, t = predict_T_c_c0(torch, model, reference, resize_like_estimator(rgb, model_hw)[None], symmetric)
+        return R[0], t[0]
 
-        for _ in range(starts // len(goals) + (g < starts % len(goals))):
-            row = servo_free(rig, predict, sample_start(T_w_c0, look_at, kind, rng), scale, T_w_c0=T_w_c0)
-            rows.append({**row, "reference": g})
+    rows = [servo_free(rig, predict, sample_start(rig.T_w_c0, rig.look_at, kind, rng), scale) for _ in range(starts)]
     rig.close()
     e_t = np.array([r["e_t_mm"] for r in rows])
     e_R = np.array([r["e_R_deg"] for r in rows])
-    return {"starts": len(rows), "kind": kind, "symmetric": symmetric, "references": len(goals),
+    return {"starts": len(rows), "kind": kind, "symmetric": symmetric,
             "converged": int(sum(r["converged"] for r in rows)),
             "below_1mm": int(np.sum(e_t < 1.0)), "below_1mm_0.5deg": int(np.sum((e_t < 1.0) & (e_R < 0.5))),
             "median_e_t_mm": float(np.median(e_t)), "median_e_R_deg": float(np.median(e_R)),

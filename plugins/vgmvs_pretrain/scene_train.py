@@ -221,34 +221,6 @@ def make_batch(tasks: list[TaskViews], rng: np.random.Generator, batch: int, p_i
     return Batch(imgs, swapped, np.stack(R), np.stack(t), np.stack(pts), depth)
 
 
-def make_reference_batch(sets, rng: np.random.Generator, batch: int, p_identity: float, p_swap: float,
-                         p_view_pair: float, n_points: int) -> Batch:
-    """A training batch of pairs drawn over reference sets (``reference_views.ReferenceSets``)."""
-    pairs = [sets.draw(rng, p_identity, p_view_pair, n_points) for _ in range(batch)]
-    imgs = np.stack([np.stack([q.reference, q.current]) for q in pairs])
-    swapped = rng.random(batch) < p_swap
-    imgs[swapped] = imgs[swapped][:, ::-1]
-    return Batch(imgs, swapped, np.stack([q.R for q in pairs]), np.stack([q.t for q in pairs]),
-                 np.stack([q.points for q in pairs]), None)
-
-
-def make_mixed_batch(tasks: list, sets, rng: np.random.Generator, batch: int, tc) -> Batch:
-    """``tc.p_canonical`` of the samples from the tasks' own reference views (``make_batch``), the rest from the
-    reference sets; each part keeps its own pairs, then the two are stacked."""
-    n_own = int(rng.binomial(batch, tc.p_canonical)) if tasks else 0
-    parts = []
-    if n_own:
-        parts.append(make_batch(tasks, rng, n_own, tc.p_identity, tc.p_swap, tc.p_rotation, tc.r_rotation_deg))
-    if batch - n_own:
-        parts.append(make_reference_batch(sets, rng, batch - n_own, tc.p_identity, tc.p_swap, tc.p_view_pair,
-                                          tc.points))
-    if len(parts) == 1:
-        return parts[0]
-    n = min(len(p.points[0]) for p in parts)  # a task's own reference may have fewer usable points
-    return Batch(*(np.concatenate([getattr(p, f) if f != "points" else p.points[:, :n] for p in parts])
-                   for f in ("images", "swapped", "R", "t", "points")), None)
-
-
 def to_input(torch, imgs: np.ndarray):
     return torch.from_numpy(np.ascontiguousarray(imgs)).permute(0, 1, 4, 2, 3).float() / 255.0
 
@@ -297,8 +269,7 @@ def evaluate(torch, model, val: list[TaskViews], limit: int, symmetric: bool = F
                                       math.degrees(se3.angle_between(R[j], task.R[k].astype(np.float64)))))
             R0, t0 = predict_T_c_c0(torch, model, task.reference, task.reference[None], symmetric)
             here = (np.linalg.norm(t0[0]) * task.scale * 1e3, math.degrees(se3.angle(R0[0])))
-            worst = identity.get(task.name, (0.0, 0.0))  # a reference set gives a task several references
-            identity[task.name] = (max(worst[0], here[0]), max(worst[1], here[1]))
+            identity[task.name] = here
     model.train()
     out = _summary(np.array([r for task_rows in rows.values() for r in task_rows]), list(identity.values()))
     if len(rows) > 1:
@@ -411,33 +382,7 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
         raise ValueError(f"train.batch_size {tc.batch_size} is not divisible by the {dist.world} processes")
     local_batch = tc.batch_size // dist.world
     out_dir.mkdir(parents=True, exist_ok=True)
-    refs = cfg.references
-    ref_sets = val_refs = None
-    if refs is not None:
-        from vgmvs_pretrain.reference_views import ReferenceSets
-
-        if tc.depth_weight > 0:
-            raise ValueError("train.depth_weight > 0 is not supported with references (pose loss only)")
-        ref_sets = ReferenceSets(data_dir / "references", list(cfg.data.tasks), refs.shards_per_task, tc.points)
-        val_refs = ReferenceSets(data_dir / "val_references", list(cfg.data.tasks), refs.val_shards_per_task,
-                                 tc.points)
-        print(f"reference sets: {len(ref_sets.shards)} training references ({len(ref_sets)} views), "
-              f"{len(val_refs.shards)} held-out references ({len(val_refs)} views)")
-        if cfg.extra_references:
-            from vgmvs_pretrain.reference_views import WithExtraReferences
-
-            extra = ReferenceSets(data_dir, [], 0, tc.points)
-            for name in cfg.extra_references:
-                found = ReferenceSets.present(data_dir / name, list(cfg.data.tasks), tc.points)
-                if not found.shards:
-                    raise FileNotFoundError(f"{data_dir / name}: no on-loop reference shards; make them with "
-                                            f"`vgmvs pretrain scene-dagger ... --to-references --name {name}`")
-                print(f"{name}: {len(found.shards)} on-loop reference shards ({len(found)} views)")
-                extra.shards += found.shards
-            ref_sets = WithExtraReferences(ref_sets, extra, tc.p_extra_references)
-    own_views = refs is None or tc.p_canonical > 0  # the tasks' own reference views are trained on
-    tasks = ([TaskViews(data_dir / "train" / name, cfg.data.shards_per_task, tc.points) for name in cfg.data.tasks]
-             if own_views else [])
+    tasks = [TaskViews(data_dir / "train" / name, cfg.data.shards_per_task, tc.points) for name in cfg.data.tasks]
     for extra in cfg.extra_data:
         for task, name in zip(tasks, cfg.data.tasks):
             print(f"{name}: {task.add_views(data_dir / extra / name, extra)} views from {extra}/")
@@ -447,7 +392,7 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
                 raise FileNotFoundError(f"{data_dir / extra / name}: no on-loop views; make them with "
                                         f"`vgmvs pretrain scene-dagger ... --name {extra}`")
             print(f"{name}: {task.add_views(data_dir / extra / name, extra)} on-loop views from {extra}/")
-    if tc.view_weights and tasks:
+    if tc.view_weights:
         for task in tasks:
             task.weigh_sets(tc.view_weights)
     rigs = []
@@ -486,12 +431,7 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     def log_eval() -> dict:
         if not dist.main:
             return {}
-        if val_refs is None:
-            result = {"step": step, "minutes": elapsed / 60.0, **evaluate(torch, model, val, tc.eval_views)}
-        else:  # the curve is the held-out references'; the tasks' own references are logged beside it
-            result = {"step": step, "minutes": elapsed / 60.0,
-                      **evaluate(torch, model, val_refs.shards, refs.views_per_reference),
-                      "canonical": evaluate(torch, model, val, tc.eval_views)}
+        result = {"step": step, "minutes": elapsed / 60.0, **evaluate(torch, model, val, tc.eval_views)}
         with open(out_dir / "eval_log.jsonl", "a") as f:
             f.write(json.dumps(result) + "\n")
         return result
@@ -501,7 +441,7 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
         checkpoint.start_log(log_path, "step,elapsed_s,lr,eps_point_mm,eps_rot_deg,loss,point,rot,qnorm,depth\n", step)
         checkpoint.start_jsonl_log(out_dir / "eval_log.jsonl", step)
     budget = tc.time_budget_min * 60.0
-    scale = float(np.mean([t.scale for t in (tasks or ref_sets.shards)]))
+    scale = float(np.mean([t.scale for t in tasks]))
     last_ckpt, last_eval = elapsed, elapsed
     if step == 0:
         log_eval()
@@ -518,11 +458,8 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
             eps_r = _anneal(tc.eps_rot_deg, frac / tc.anneal_fraction)
             for group in opt.param_groups:
                 group["lr"] = lr
-            if ref_sets is None:
-                b = make_batch(tasks, rng, local_batch, tc.p_identity, tc.p_swap, tc.p_rotation, tc.r_rotation_deg,
-                               with_depth=with_depth)
-            else:
-                b = make_mixed_batch(tasks, ref_sets, rng, local_batch, tc)
+            b = make_batch(tasks, rng, local_batch, tc.p_identity, tc.p_swap, tc.p_rotation, tc.r_rotation_deg,
+                           with_depth=with_depth)
             x = to_input(torch, b.images)
             x = photometric_jitter(torch, x, rng)
             pasted = paste_occluders(x, rng, tc.p_occluder, np.where(b.swapped, 0, 1))
@@ -577,12 +514,11 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     if not dist.main:
         return {"steps": step, "rank": dist.rank, "ddp": ddp}
     final = log_eval()
-    final["symmetric"] = (evaluate(torch, model, val, tc.eval_views, symmetric=True) if val_refs is None else
-                          evaluate(torch, model, val_refs.shards, refs.views_per_reference, symmetric=True))
+    final["symmetric"] = evaluate(torch, model, val, tc.eval_views, symmetric=True)
     weights = out_dir / "model.safetensors"
     checkpoint.write_weights(model.state_dict(), weights, tc.preset, step)
     summary = {"steps": step, "train_minutes": elapsed / 60.0, "pairs_seen": step * tc.batch_size,
-               "train_views": sum(len(t) for t in tasks) + (len(ref_sets) if ref_sets else 0),
+               "train_views": sum(len(t) for t in tasks),
                "held_out": final, "weights": weights.name, "ddp": ddp}
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary

@@ -187,8 +187,9 @@ def _omega_small_pair() -> OmegaModelConfig:
     # vggt_omega_small with two more global inter-frame layers (5: global, global, register, global, global).
     # In vggt_omega_small the patch tokens of the two frames meet in one global block only (layer 0; the last
     # block updates the special tokens alone in the pose-only pass); reading the relative pose of two images
-    # needs more patch-to-patch attention across frames. Grown from a vggt_omega_small checkpoint by
-    # ``vgmvs pretrain grow`` (its layers 0, 1, 2 become 0, 2, 4; layers 1 and 3 start near the identity).
+    # needs more patch-to-patch attention across frames. The pair-reading runs grew it from a vggt_omega_small
+    # checkpoint (its layers 0, 1, 2 became 0, 2, 4; layers 1 and 3 started near the identity) with
+    # ``vgmvs pretrain grow``, since removed (docs/bench/pair_reading/); no shipped model uses this preset.
     small = _omega_small()
     return small.model_copy(update={
         "aggregator": small.aggregator.model_copy(update={

@@ -1,6 +1,6 @@
-"""Reference sets: references drawn over the workspace, moved-target views, pair labels, and training on them."""
+"""References drawn over the workspace (``references.py``, the held-out draw of ``scripts/heldout_bench.py``),
+a moved dynamic body, and bundled stand-in configs loaded by name."""
 
-import json
 import math
 
 import numpy as np
@@ -61,34 +61,6 @@ def test_other_part_references_look_at_that_part():
     np.testing.assert_allclose(ref.T_w_c0[:3, 3], [0.08, -0.03, 0.2], atol=1e-12)
 
 
-def test_pair_labels_are_relative_to_the_object_and_compose(tmp_path):
-    from vgmvs_pretrain.reference_views import ReferenceShard
-
-    rng = np.random.default_rng(2)
-    h, w = 16, 20
-    T_w_c0 = se3.make(se3.rotvec_to_matrix(rng.normal(size=3) * 0.3), rng.normal(size=3))
-    views = [T_w_c0 @ se3.make(se3.rotvec_to_matrix(rng.normal(size=3) * 0.05), rng.normal(size=3) * 0.02)
-             for _ in range(3)]
-    D = [np.eye(4), se3.make(se3.rotvec_to_matrix([0, 0, 0.1]), [0.03, 0.01, 0.0]), np.eye(4)]
-    depth = np.full((h, w), 0.2, np.float16)
-    np.savez(tmp_path / "ref_000000.npz", reference=np.zeros((h, w, 3), np.uint8), reference_depth=depth,
-             T_w_c0=T_w_c0, look_at=np.zeros(3), scale=0.2, kind="moved",
-             images=np.zeros((3, h, w, 3), np.uint8), depths=np.stack([depth] * 3),
-             T_w_c=np.stack([d @ v for d, v in zip(D, views)]), D=np.stack(D), tool_mask=np.zeros((h, w), bool),
-             K=np.array([[20.0, 0, 10], [0, 20.0, 8], [0, 0, 1]]))
-    shard = ReferenceShard(tmp_path / "ref_000000.npz", "task", n_points=8)
-    for j in range(3):  # the rendered camera moved with the object: the label is the sampled offset's
-        expected = se3.inv(views[j]) @ T_w_c0
-        np.testing.assert_allclose(shard.R[j], expected[:3, :3], atol=1e-6)
-        np.testing.assert_allclose(shard.t[j] * 0.2, expected[:3, 3], atol=1e-6)
-    pair = shard._view_pair(0, 1, rng, 8)
-    # view 0 as the reference: T_c1_c0view composed with T_c0view_c0 is T_c1_c0
-    T_10 = se3.make(pair.R.astype(np.float64), pair.t.astype(np.float64) * pair.scale)
-    T_0r = se3.make(shard.R[0].astype(np.float64), shard.t[0].astype(np.float64) * 0.2)
-    T_1r = se3.make(shard.R[1].astype(np.float64), shard.t[1].astype(np.float64) * 0.2)
-    np.testing.assert_allclose(T_10 @ T_0r, T_1r, atol=1e-5)
-
-
 def test_a_moved_target_view_at_the_reference_shows_the_object_where_the_reference_does():
     from vgmvs_pretrain.scene_rig import TaskSceneRig
 
@@ -112,109 +84,14 @@ def test_a_moved_target_view_at_the_reference_shows_the_object_where_the_referen
     np.testing.assert_array_equal(back, ref)  # restore() puts the object back
 
 
-def test_reference_sets_render_resume_and_train(tmp_path, monkeypatch, capsys):
-    from vgmvs_pretrain.cli import stand_in_data
-    from vgmvs_pretrain.reference_data import reference_file
-    from vgmvs_pretrain.scene_train import train
-
-    monkeypatch.chdir(folder("configs").parent)
-    overrides = [
-        "data.tasks={ram_insertion: configs/ram_insertion_oracle.yaml}", "data.views_per_shard=2",
-        "val_shards_per_task=1", "references.shards_per_task=2", "references.val_shards_per_task=1",
-        "references.views_per_reference=3", "references.p_moved=0.5", "references.views.t_approach_m=[0.02, 0.05]",
-        "train.batch_size=4", "train.time_budget_min=0.05", "train.eval_views=2", "train.warmup_steps=1",
-        "train.p_view_pair=0.5"]
-    cfg = load_stand_in_config("pretrain/vggt_omega_small_pairs", overrides)
-    data = tmp_path / "data"
-    report = stand_in_data(cfg, data, workers=1)
-    assert "train" not in report  # p_canonical 0: the task's own reference is not rendered for training
-    assert report["references"]["views_rendered"] == 2 * 4 and report["val_references"]["views_rendered"] == 4
-    first = reference_file(data / "references" / "ram_insertion", 0)
-    stamp = first.stat().st_mtime_ns
-    assert stand_in_data(cfg, data, workers=1)["references"]["views_rendered"] == 0  # resumed: nothing new
-    assert first.stat().st_mtime_ns == stamp
-    with np.load(first) as z:
-        assert z["images"].shape == (3, 128, 160, 3) and z["depths"].shape == (3, 128, 160)
-    summary = train(cfg, data, tmp_path / "run", progress=False)
-    assert summary["steps"] >= 1 and (tmp_path / "run" / "model.safetensors").exists()
-    assert summary["train_views"] == 2 * 3
-    held_out = summary["held_out"]
-    assert held_out["views"] == 3 and "canonical" in held_out  # the curve is the held-out references'
-    from vgmvs.cli import main
-
-    args = ["pretrain", "scene-eval", "pretrain/vggt_omega_small_pairs", "--weights",
-            str(tmp_path / "run" / "model.safetensors"), "--out", str(tmp_path), "--workers", "1"]
-    capsys.readouterr()
-    assert main(args + [a for o in overrides for a in ("--set", o)]) == 0
-    report = json.loads(capsys.readouterr().out)
-    assert report["held_out_references"]["plain"]["views"] == 3 and "symmetric" in report["canonical"]
-
-
 def test_stand_in_configs_load_by_name_from_any_folder(tmp_path, monkeypatch):
     from pathlib import Path
 
     from vgmvs.config import ConfigError
 
     monkeypatch.chdir(tmp_path)  # not the checkout: the run configs and weights must come from the bundled data
-    cfg = load_stand_in_config("pretrain/vggt_omega_small_pairs")
-    assert cfg.references is not None
+    cfg = load_stand_in_config("pretrain/vggt_omega_small_scenes")
     assert all(Path(p).is_file() for p in cfg.data.tasks.values())
     assert Path(cfg.train.init).is_file()
     with pytest.raises(ConfigError, match="no_such_config"):
         load_stand_in_config("pretrain/no_such_config")
-
-
-def test_a_reference_folder_refuses_shards_of_another_recipe(tmp_path):
-    from vgmvs_pretrain.reference_data import check_recipe
-
-    check_recipe(tmp_path / "ram_insertion", {"references": {"spread": {"yaw_deg": 40.0}}, "seed": 10})
-    check_recipe(tmp_path / "ram_insertion", {"references": {"spread": {"yaw_deg": 40.0}}, "seed": 10})  # same: ok
-    with pytest.raises(ValueError, match="rendered with another references"):
-        check_recipe(tmp_path / "ram_insertion", {"references": {"spread": {"yaw_deg": 180.0}}, "seed": 10})
-
-
-def test_on_loop_views_to_training_references_train_beside_the_clusters(tmp_path, monkeypatch, capsys):
-    from vgmvs_pretrain import reference_dagger
-    from vgmvs_pretrain.cli import stand_in_data
-    from vgmvs_pretrain.reference_data import reference_file
-    from vgmvs_pretrain.scene_train import train
-
-    monkeypatch.chdir(folder("configs").parent)
-    overrides = [
-        "data.tasks={ram_insertion: configs/ram_insertion_oracle.yaml}", "data.views_per_shard=2",
-        "val_shards_per_task=1", "references.shards_per_task=2", "references.val_shards_per_task=1",
-        "references.views_per_reference=2", "references.p_moved=0", "train.batch_size=4",
-        "train.time_budget_min=0.05", "train.eval_views=2", "train.warmup_steps=1", "extra_references=[onloop]",
-        "train.p_extra_references=0.5"]
-    cfg = load_stand_in_config("pretrain/vggt_omega_small_pairs", overrides)
-    data = tmp_path / "data"
-    stand_in_data(cfg, data, workers=1)
-    with pytest.raises(FileNotFoundError, match="no on-loop reference shards"):
-        train(cfg, data, tmp_path / "run", progress=False)
-    weights = str(folder("models") / "vggt_omega_small_scenes" / "model.safetensors")
-    refs, onloop = data / "references" / "ram_insertion", data / "onloop" / "ram_insertion"
-    report = reference_dagger.collect("configs/ram_insertion_oracle.yaml", weights, refs, onloop, shards=2,
-                                      starts_per_shard=1, workers=1, max_ticks=3, progress=False)
-    assert report["starts"] == 2
-    for k in range(2):
-        with np.load(reference_file(refs, k)) as ref, np.load(reference_file(onloop, k)) as views:
-            np.testing.assert_array_equal(views["reference"], ref["reference"])  # the same training reference
-            assert float(views["scale"]) == float(ref["scale"])
-            n = len(views["T_w_c"])
-            assert n >= 1 and views["images"].shape == (n, 128, 160, 3) and views["depths"].shape == (n, 128, 160)
-            assert not reference_dagger.is_moved_target(views)
-    again = reference_dagger.collect("configs/ram_insertion_oracle.yaml", weights, refs, onloop, shards=2,
-                                     workers=1, progress=False)
-    assert again["starts"] == 0  # resumed: every shard is on disk
-    capsys.readouterr()
-    summary = train(cfg, data, tmp_path / "run", progress=False)
-    assert summary["steps"] >= 1
-    assert "onloop: 2 on-loop reference shards" in capsys.readouterr().out
-
-
-def test_a_moved_target_shard_is_recognised_by_its_motions():
-    from vgmvs_pretrain.reference_dagger import is_moved_target
-
-    still = {"D": np.stack([np.eye(4)] * 3)}
-    moved = {"D": np.stack([np.eye(4), se3.make(t=np.array([0.01, 0.0, 0.0])), np.eye(4)])}
-    assert not is_moved_target(still) and is_moved_target(moved)
