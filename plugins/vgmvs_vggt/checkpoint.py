@@ -9,6 +9,10 @@ cache by ``vgmvs_vggt.hub`` (the optional extra ``vgmvs[hub]``).
 The text-alignment head of the text-aligned VGGT-Ω checkpoint (``text_alignment_head.*``) is never built: its
 keys are skipped with a message (``skipped_text_alignment``), not treated as a mismatch.
 
+A correspondence head (``correspondence_head.*``, ``correspondence.py``; no official checkpoint has one) is not
+part of any preset: its keys are split off before preset detection and the strict load of the rest, the head is
+built from their shapes, loaded strictly and set as ``model.correspondence_head`` (None without those keys).
+
 Camera-head checkpoints (``save_camera_head``): a ``.safetensors`` file with the ``camera_head.*`` tensors and
 string metadata ``vgmvs_format = "vggt_camera_head/1"``, ``variant``, ``camera_head_config`` (JSON) and
 ``extra`` (JSON of the caller's dict, e.g. the learned hand-eye ``T_e_c`` and training settings).
@@ -26,6 +30,7 @@ import torch
 from torch import Tensor, nn
 
 from .config import PRESETS, OmegaModelConfig, VggtModelConfig, preset
+from .correspondence import PREFIX as CORRESPONDENCE_PREFIX
 
 # Keys of heads the pose estimator never runs (dropped explicitly unless the model was built with them).
 DENSE_PREFIXES = {
@@ -113,10 +118,11 @@ def format_mismatch(name: str, missing: list, unexpected: list, shape: list, hea
 
 def detect_preset(sd: dict[str, Tensor], enable_depth: bool = False) -> str:
     """Name of the preset whose keys and shapes the state dict has (dense-head keys ignored unless
-    ``enable_depth``). Raises CheckpointError against the closest preset of the same variant."""
+    ``enable_depth``; correspondence-head keys always). Raises CheckpointError against the closest preset of
+    the same variant."""
     variant = detect_variant(sd)
-    drop = (TEXT_ALIGNMENT_PREFIX,) if enable_depth else DENSE_PREFIXES[variant]
-    core = {k: v for k, v in sd.items() if not k.startswith(drop)} if drop else sd
+    drop = ((TEXT_ALIGNMENT_PREFIX,) if enable_depth else DENSE_PREFIXES[variant]) + (CORRESPONDENCE_PREFIX,)
+    core = {k: v for k, v in sd.items() if not k.startswith(drop)}
     best: tuple[int, str, tuple] | None = None
     cam = sd.get("aggregator.camera_token")
     names = [n for n in PRESETS if preset(n).variant == variant]
@@ -174,19 +180,25 @@ def load_checkpoint(
     """Build the model a checkpoint was made for and load it strictly.
 
     Variant and preset are detected from keys and shapes unless ``preset_name`` or ``config`` is given.
-    Returns the model in eval mode; ``model.checkpoint_info`` holds path, preset, dropped dense keys and the
-    stored dtypes.
+    ``correspondence_head.*`` keys become ``model.correspondence_head`` (see the module docstring; its input
+    size defaults to 128x160: ``head.set_input_hw`` for another). Returns the model in eval mode;
+    ``model.checkpoint_info`` holds path, preset, dropped dense keys, whether a correspondence head was loaded
+    and the stored dtypes.
     """
     from .hub import local_checkpoint, published
     from .model import build_model
 
     local = local_checkpoint(path)
     sd = read_state_dict(local)
+    corr = {k: sd.pop(k) for k in [k for k in sd if k.startswith(CORRESPONDENCE_PREFIX)]}
     if config is None:
         preset_name = preset_name or detect_preset(sd, enable_depth=enable_depth)
         config = preset(preset_name)
     model = build_model(config, enable_depth=enable_depth)
     dropped = load_state_dict_checked(model, sd, name=f"{preset_name or 'the given config'} ({path})")
+    if corr:
+        model.correspondence_head = load_correspondence_head(corr, model.patch_size, f"the correspondence head "
+                                                             f"({path})").eval()
     text = text_alignment_keys(sd)
     if text:
         n = sum(sd[k].numel() for k in text)
@@ -201,9 +213,29 @@ def load_checkpoint(
         "variant": config.variant,
         "dropped_keys": len(dropped),
         "skipped_text_alignment": len(text),
-        "stored_dtypes": sorted({str(v.dtype).replace("torch.", "") for v in sd.values()}),
+        "correspondence_head": bool(corr),
+        "stored_dtypes": sorted({str(v.dtype).replace("torch.", "") for v in (*sd.values(), *corr.values())}),
     }
     return model.to(device=device, dtype=dtype).eval()
+
+
+def load_correspondence_head(sd: dict[str, Tensor], patch: int, name: str = "the correspondence head",
+                             input_hw: tuple[int, int] = (128, 160)) -> nn.Module:
+    """A :class:`correspondence.CorrespondenceHead` shaped like and loaded strictly from the
+    ``correspondence_head.*`` entries of ``sd`` (prefix included; other keys are ignored)."""
+    from .correspondence import CorrespondenceHead
+
+    own = {k[len(CORRESPONDENCE_PREFIX):]: v for k, v in sd.items() if k.startswith(CORRESPONDENCE_PREFIX)}
+    for k in ("proj.weight", "refine.0.weight"):
+        if k not in own:
+            raise CheckpointError(f"{name}: no {CORRESPONDENCE_PREFIX}{k} to size the head from")
+    head = CorrespondenceHead.from_state_dict(sd, patch=patch, input_hw=input_hw)
+    expected = {k: tuple(v.shape) for k, v in head.state_dict().items()}
+    missing, unexpected, shape = diff_state_dict(expected, own)
+    if missing or unexpected or shape:
+        raise CheckpointError(format_mismatch(name, missing, unexpected, shape))
+    head.load_state_dict(own, strict=True)
+    return head
 
 
 # ------------------------------------------------------------------------------- camera-head checkpoints

@@ -8,6 +8,8 @@ Both classes share one interface, used by the estimator and by the camera-head f
 * ``model.aggregate(images, reference_tokens=None, pose_only=True)`` -> aggregated token list;
 * ``model.aggregate_both_orders(image, reference_tokens)`` -> the token list of both frame orders (batch of 2);
 * ``model.predict_pose_enc(tokens)`` -> pose encoding [B, S, 9] (camera head only);
+* ``model.correspondence_head`` — a :class:`correspondence.CorrespondenceHead` when the checkpoint has one
+  (``correspondence_head.*`` keys), else None;
 * ``model(images)`` -> dict like upstream ``forward`` (``pose_enc``, plus ``depth``/``depth_conf`` when the
   depth head is built).
 """
@@ -31,6 +33,9 @@ class _PoseModel(nn.Module):
     camera_head: nn.Module
     config: OmegaModelConfig | VggtModelConfig
     enable_depth: bool
+    # where the anchor's patches are in the current view (correspondence.py); set by load_checkpoint when the
+    # checkpoint has ``correspondence_head.*`` keys. A module attribute: state_dict() carries its keys then
+    correspondence_head: nn.Module | None
 
     @property
     def variant(self) -> str:
@@ -82,6 +87,7 @@ class VggtOmegaModel(_PoseModel):
         super().__init__()
         self.config = config
         self.enable_depth = enable_depth
+        self.correspondence_head = None
         self.aggregator = OmegaAggregator(config)
         dim_in = 2 * config.embed_dim
         P = self.aggregator.patch_token_start
@@ -114,6 +120,7 @@ class VggtModel(_PoseModel):
         super().__init__()
         self.config = config
         self.enable_depth = enable_depth
+        self.correspondence_head = None
         self.aggregator = VggtAggregator(config)
         dim_in = 2 * config.embed_dim
         self.camera_head = VggtCameraHead(config.camera_head, dim_in)
