@@ -14,7 +14,10 @@ so the loop may adapt the composed pose as it adapts any other.
 
 An anchor ships beside its checkpoint, ``<model folder>/anchors/<name>.json`` with ``<name>.png``: the image as
 the camera delivered it, its intrinsics, the model input size it was read at and how it was made
-(``vgmvs vggt anchor``). No torch here.
+(``vgmvs vggt anchor``). Optionally its metric depth ``<name>.depth.npy`` (float32 metres at the image's
+resolution, 0 where the ray hit nothing) and a tool mask ``<name>.tool.png`` (255 on the tool), named in the
+JSON as ``"depth"`` and ``"tool_mask"``: the correspondence reading (``estimator.reading: correspondences``)
+needs the depth to make the anchor's patches 3D points. No torch here.
 """
 
 from __future__ import annotations
@@ -39,17 +42,27 @@ _MAX_FOCAL_MISMATCH = 0.02
 
 @dataclass
 class Anchor:
-    """One anchor view: the image (uint8 RGB), its intrinsics and where it came from."""
+    """One anchor view: the image (uint8 RGB), its intrinsics and where it came from; optionally its metric
+    depth and which pixels show the tool."""
 
     name: str
     rgb: np.ndarray
     K: np.ndarray
     input_hw: tuple[int, int] | None  # the model input size the anchor was read at (None: not recorded)
     meta: dict[str, Any] = field(default_factory=dict)  # scene, robot, renderer, T_w_e, T_e_c, the command
+    depth: np.ndarray | None = None  # (H, W) float32 z-depth (m) at the image's resolution; 0 or NaN: no surface
+    tool_mask: np.ndarray | None = None  # (H, W) bool, True on the tool (moves with the camera)
+
+    def __post_init__(self) -> None:
+        hw = self.rgb.shape[:2]
+        for what, a in (("depth", self.depth), ("tool_mask", self.tool_mask)):
+            if a is not None and a.shape != hw:
+                raise ValueError(f"anchor {self.name!r}: {what} is {a.shape[0]}x{a.shape[1]}, the image "
+                                 f"{hw[0]}x{hw[1]}; give it at the image's resolution")
 
     def frame(self) -> Frame:
         T_w_e = self.meta.get("T_w_e")
-        return Frame(rgb=self.rgb, K=self.K, timestamp=0.0,
+        return Frame(rgb=self.rgb, K=self.K, timestamp=0.0, depth=self.depth,
                      T_w_e=None if T_w_e is None else np.asarray(T_w_e, dtype=np.float64))
 
     def check_camera(self, frame: Frame, what: str = "the reference") -> None:
@@ -112,13 +125,35 @@ def read_anchor(path: Path) -> Anchor:
     rgb = np.ascontiguousarray(bgr[:, :, ::-1])
     K = np.asarray(doc["K"], dtype=np.float64)
     hw = doc.get("input_hw")
-    meta = {k: v for k, v in doc.items() if k not in ("format", "name", "image", "K", "input_hw")}
+    depth = tool = None
+    if doc.get("depth") is not None:
+        depth = np.load(_named_file(path, doc["depth"], "depth"), allow_pickle=False).astype(np.float32)
+    if doc.get("tool_mask") is not None:
+        m = cv2.imread(str(_named_file(path, doc["tool_mask"], "tool mask")), cv2.IMREAD_GRAYSCALE)
+        if m is None:
+            raise ConfigError(f"{path.parent / doc['tool_mask']}: the anchor's tool mask is unreadable")
+        tool = m > 127
+    for what, a in (("depth", depth), ("tool mask", tool)):
+        if a is not None and a.shape != rgb.shape[:2]:
+            raise ConfigError(f"{path}: the anchor's {what} is {a.shape[0]}x{a.shape[1]}, its image "
+                              f"{rgb.shape[0]}x{rgb.shape[1]}; record the anchor again (vgmvs vggt anchor)")
+    meta = {k: v for k, v in doc.items()
+            if k not in ("format", "name", "image", "K", "input_hw", "depth", "tool_mask")}
     return Anchor(name=doc.get("name", path.stem), rgb=rgb, K=K, input_hw=None if hw is None else tuple(hw),
-                  meta=meta)
+                  meta=meta, depth=depth, tool_mask=tool)
+
+
+def _named_file(path: Path, name: str, what: str) -> Path:
+    f = path.parent / name
+    if not f.is_file():
+        raise ConfigError(f"{f}: the anchor's {what} (named in {path.name}) is missing; record the anchor again "
+                          "(vgmvs vggt anchor) or drop the entry")
+    return f
 
 
 def write_anchor(folder: Path, anchor: Anchor) -> Path:
-    """``folder/<name>.png`` (lossless) and ``folder/<name>.json``; returns the JSON's path."""
+    """``folder/<name>.png`` (lossless) and ``folder/<name>.json``, and the depth (``<name>.depth.npy``) and
+    tool mask (``<name>.tool.png``) when the anchor has them; returns the JSON's path."""
     import cv2
 
     from vgmvs.outputs import to_jsonable
@@ -128,7 +163,17 @@ def write_anchor(folder: Path, anchor: Anchor) -> Path:
     if not cv2.imwrite(str(png), np.ascontiguousarray(anchor.rgb[:, :, ::-1])):
         raise OSError(f"{png}: could not write the anchor image")
     doc = {"format": FORMAT, "name": anchor.name, "image": png.name, "K": anchor.K,
-           "input_hw": None if anchor.input_hw is None else list(anchor.input_hw), **anchor.meta}
+           "input_hw": None if anchor.input_hw is None else list(anchor.input_hw)}
+    if anchor.depth is not None:
+        npy = folder / f"{anchor.name}.depth.npy"
+        np.save(npy, np.ascontiguousarray(anchor.depth, dtype=np.float32), allow_pickle=False)
+        doc["depth"] = npy.name
+    if anchor.tool_mask is not None:
+        mask = folder / f"{anchor.name}.tool.png"
+        if not cv2.imwrite(str(mask), np.where(anchor.tool_mask, 255, 0).astype(np.uint8)):
+            raise OSError(f"{mask}: could not write the anchor's tool mask")
+        doc["tool_mask"] = mask.name
+    doc.update({k: v for k, v in anchor.meta.items() if k not in doc})
     path = folder / f"{anchor.name}.json"
     path.write_text(json.dumps(to_jsonable(doc), indent=2) + "\n")
     return path

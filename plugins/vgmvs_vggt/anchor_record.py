@@ -3,7 +3,9 @@
 The anchor of a stand-in is the view it was trained against: the run config's robot (its camera, its true
 mount) at the scene's target, one capture, exactly what ``runner.capture_reference`` hands the estimator. The
 image, the intrinsics, the model input size of the config's estimator and how it was made go into
-``FOLDER/<name>.png`` and ``FOLDER/<name>.json`` (``anchor.py``).
+``FOLDER/<name>.png`` and ``FOLDER/<name>.json`` (``anchor.py``); a camera that measures depth (simulated cameras
+do) adds ``FOLDER/<name>.depth.npy``, which the correspondence reading needs (pixels at the camera's far plane
+saw nothing and are stored as 0).
 """
 
 from __future__ import annotations
@@ -42,12 +44,28 @@ def record_anchor(config_path: str | Path, out: str | Path, name: str | None = N
             "made_by": " ".join(["vgmvs vggt anchor", str(config_path), *(f"--set {o}" for o in overrides or [])]),
             "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         }
+        far = getattr(getattr(getattr(robot, "camera", None), "config", None), "far", None)
     finally:
         robot.close()
     input_hw = _model_input_hw(cfg, registry, str(config_path), frame.hw)
     name = name or str(meta["scene"] or "anchor").replace("/", "_").removesuffix(".yaml")
-    anchor = Anchor(name=name, rgb=frame.rgb, K=frame.K, input_hw=input_hw, meta=meta)
+    anchor = Anchor(name=name, rgb=frame.rgb, K=frame.K, input_hw=input_hw, meta=meta,
+                    depth=anchor_depth(frame.depth, far))
     return write_anchor(Path(out), anchor)
+
+
+def anchor_depth(depth, far: float | None):
+    """A capture's depth as the anchor stores it: float32 metres, 0 where there is no surface (NaN, not
+    positive, or at the camera's far plane when it has one); None without depth."""
+    import numpy as np
+
+    if depth is None:
+        return None
+    d = np.asarray(depth, dtype=np.float32)
+    ok = np.isfinite(d) & (d > 0)
+    if far is not None:
+        ok &= d < 0.99 * float(far)
+    return np.where(ok, d, 0.0).astype(np.float32)
 
 
 def _model_input_hw(cfg, registry, source: str, hw: tuple[int, int]) -> tuple[int, int] | None:
@@ -56,7 +74,7 @@ def _model_input_hw(cfg, registry, source: str, hw: tuple[int, int]) -> tuple[in
     if cfg.estimator.type not in ("vggt_omega", "vggt"):
         return None
     est_r = resolve_component("estimator", cfg.estimator, registry, source)
-    estimator = est_r.entry.cls(est_r.config.model_copy(update={"anchored": False}))
+    estimator = est_r.entry.cls(est_r.config.model_copy(update={"anchored": False, "reading": "camera_head"}))
     try:
         return tuple(estimator.target_hw(hw))
     finally:
