@@ -15,6 +15,12 @@ computation in fewer kernels, built in ``set_reference``); ``fused_step: false``
 (``anchor.py``): A is encoded once, the reference R is read once per ``set_reference`` (``T_R_A``), and each
 ``estimate`` reads the current image C (``T_C_A``) and returns ``T_C_A inv(T_R_A)``. Everything above (the
 cache, the fused step, symmetric inference) applies to the two readings unchanged.
+
+``reading: correspondences`` (anchored only) reads a view against the anchor without the camera head: the
+model's correspondence head (``correspondence.py``) says where each of the anchor's patches is in the view, and
+PnP on the anchor's depth makes ``T_C_A`` of it, in metres. The anchor's per-frame work is cached as above; the
+step runs the full last layer (its patch tokens, not only the camera's), never the fused step, and is composed
+with the reference's reading as above: ``metric=True``, no adapter needed.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from vgmvs.config import ConfigError
 from vgmvs.interfaces import Estimator
 from vgmvs.types import EstimationError, Frame, RelativePose
 
@@ -52,6 +59,13 @@ class VggtOmegaEstimator(Estimator):
         from .config import preset as get_preset
         from .model import build_model, init_random_weights
 
+        if config.reading == "correspondences":
+            if not config.anchored:
+                raise ConfigError("estimator.reading: correspondences reads every view against an anchor with "
+                                  "depth; set anchored: true (and anchor: an anchor recorded with depth)")
+            if config.symmetric:
+                raise ConfigError("estimator.reading: correspondences does not support symmetric: true; set "
+                                  "symmetric: false")
         self.config = config
         self._torch = torch
         if config.threads is not None:
@@ -97,6 +111,32 @@ class VggtOmegaEstimator(Estimator):
                 raise ValueError(f"estimator: anchor {self.anchor.name!r} was read at {self.anchor.input_hw[0]}x"
                                  f"{self.anchor.input_hw[1]}, this estimator reads it at {hw[0]}x{hw[1]}; set "
                                  "long_side as the model was trained")
+        self._points = None  # reading: correspondences: the anchor's patch centres and their 3D points
+        if config.reading == "correspondences":
+            self._init_correspondences()
+
+    def _init_correspondences(self) -> None:
+        from .correspondence import MIN_POINTS, AnchorPoints
+
+        head = getattr(self.model, "correspondence_head", None)
+        if head is None:
+            raise ConfigError(f"estimator.reading: correspondences needs a model trained with a correspondence "
+                              f"head (vgmvs pretrain scene-train with train.objective: correspondences); "
+                              f"{self.config.checkpoint or 'the random-weight model'} has none")
+        if self.anchor.depth is None:
+            raise ConfigError(f"estimator.reading: correspondences needs an anchor with depth; anchor "
+                              f"{self.anchor.name!r} has none: record it with a depth camera (vgmvs vggt anchor "
+                              "RUN_CONFIG --out FOLDER) or set reading: camera_head")
+        hw = self.target_hw(self.anchor.rgb.shape[:2])
+        head.float().eval()
+        head.set_input_hw(hw)
+        self._points = AnchorPoints.from_depth(self.anchor.depth, self.anchor.K, hw, self.model.patch_size,
+                                               self.anchor.tool_mask)
+        n = int(self._points.valid.sum())
+        if n < MIN_POINTS:
+            raise ConfigError(f"estimator.reading: correspondences: anchor {self.anchor.name!r} has depth at only "
+                              f"{n} of its {len(self._points.valid)} patches off the tool (PnP needs "
+                              f"{MIN_POINTS}); record it at a view that sees the scene")
 
     # ------------------------------------------------------------------ helpers
     def target_hw(self, hw: tuple[int, int]) -> tuple[int, int]:
@@ -123,8 +163,8 @@ class VggtOmegaEstimator(Estimator):
     def _uses_fused_step(self) -> bool:
         from .fused_step import FusedOmegaStep
 
-        return (self.config.fused_step and not self.config.symmetric and self.device.type == "cpu"
-                and FusedOmegaStep.supports(self.model))
+        return (self.config.fused_step and not self.config.symmetric and self.config.reading == "camera_head"
+                and self.device.type == "cpu" and FusedOmegaStep.supports(self.model))
 
     def _autocast(self):
         if self.device.type != "cuda" or self.config.autocast == "none":
@@ -140,6 +180,23 @@ class VggtOmegaEstimator(Estimator):
         if self.config.compose_with_reference:
             T = T @ np.linalg.inv(pose_encoding_to_T_c_c0(enc[0]))
         return T
+
+    def _from_correspondences(self, tokens, started: float) -> RelativePose:
+        """The last layer's tokens [2, T, 2C] of (anchor, current) -> T_C_A in metres, by the correspondence
+        head and PnP on the anchor's points."""
+        from .correspondence import pose_from_correspondences
+
+        P = self.model.aggregator.patch_token_start
+        tok = tokens.float()
+        with self._torch.inference_mode():
+            uv, _ = self.model.correspondence_head(tok[None, 0, P:], tok[None, 1, P:])
+        try:
+            T, inliers = pose_from_correspondences(self._points, uv[0].cpu().numpy())
+        except ValueError as exc:
+            raise EstimationError(f"{self.name}: {exc}", reason="estimator_failed") from exc
+        info: dict[str, Any] = {"inliers": inliers, "points": int(self._points.valid.sum()),
+                                "ms": (time.perf_counter() - started) * 1000.0}
+        return RelativePose(T_c_c0=T, metric=True, info=info)
 
     def _to_estimate(self, enc, started: float) -> RelativePose:
         """enc [2, 9] of (reference, current), or [2, 2, 9] of both orders (symmetric)."""
@@ -228,6 +285,10 @@ class VggtOmegaEstimator(Estimator):
                 enc = step.pose_enc(self._pixels(frame.rgb), ref)
             return self._to_estimate(enc, t0)
         x = self.preprocess(frame.rgb, self.input_hw)
+        if self._points is not None:
+            with torch.inference_mode(), self._autocast():
+                tokens = self.model.aggregate(x[:, None], reference_tokens=self._ref, pose_only=False)
+            return self._from_correspondences(tokens[-1][0], t0)
         with torch.inference_mode():
             with self._autocast():
                 if self.config.symmetric:
@@ -253,6 +314,10 @@ class VggtOmegaEstimator(Estimator):
         ref = self.preprocess(reference_rgb)
         cur = self.preprocess(current_rgb, tuple(ref.shape[-2:]))
         pairs = torch.stack([ref[0], cur[0]])[None]
+        if self._points is not None:
+            with torch.inference_mode(), self._autocast():
+                tokens = self.model.aggregate(pairs, pose_only=False)
+            return self._from_correspondences(tokens[-1][0], t0)
         if self.config.symmetric:  # both orders as two independent sequences, nothing shared
             pairs = torch.cat([pairs, torch.stack([cur[0], ref[0]])[None]])
         with torch.inference_mode():

@@ -37,6 +37,11 @@ class VggtOmegaConfig(BaseModel):
     # which anchor: a name in the checkpoint's anchors/ folder, or a path to an anchor .json (None: the
     # checkpoint's only anchor)
     anchor: str | None = None
+    # how a view is read against its anchor: "camera_head" regresses the pose (up to scale); "correspondences"
+    # asks the model's correspondence head where the anchor's patches are in the view and solves PnP on the
+    # anchor's depth: a metric pose, no adapter needed. Needs anchored: true, a checkpoint with a correspondence
+    # head and an anchor with depth (correspondence.py, docs/vggt.md)
+    reading: Literal["camera_head", "correspondences"] = "camera_head"
 
 
 class VggtConfig(VggtOmegaConfig):
