@@ -225,14 +225,17 @@ def cmd_scene_curve(args) -> int:
                 for r in rows if args.task in r.get("by_task", {})]
     t_head = " / ".join(f"{a:g}-{b:g}" for a, b in zip(t_bins[:-1], t_bins[1:]))
     r_head = " / ".join(f"{a:g}-{b:g}" for a, b in zip(r_bins[:-1], r_bins[1:]))
+    epe = "epe_px_median" in rows[0]  # train.objective correspondences: the end-point error, the poses by PnP
     print(f"| step | min | rel. t error by translation bin ({t_head} mm) | rel. R error by angle bin ({r_head} deg) "
-          "| median e_t (mm) | median e_R (deg) | identity pair (mm / deg) |")
-    print("|---|---|---|---|---|---|---|")
+          "| median e_t (mm) | median e_R (deg) | identity pair (mm / deg) |"
+          + (" EPE median / p90 (px) |" if epe else ""))
+    print("|---|---|---|---|---|---|---|" + ("---|" if epe else ""))
     for r in rows:
         t = " / ".join(f"{v:.2f}" for v in r["t_rel_by_bin"])
         q = " / ".join(f"{v:.2f}" for v in r["r_rel_by_bin"])
+        e = f" {r['epe_px_median']:.2f} / {r['epe_px_p90']:.2f} |" if epe else ""
         print(f"| {r['step']} | {r['minutes']:.0f} | {t} | {q} | {r['t_err_mm_median']:.2f} | "
-              f"{r['r_err_deg_median']:.2f} | {r['identity_t_mm']:.2f} / {r['identity_r_deg']:.2f} |")
+              f"{r['r_err_deg_median']:.2f} | {r['identity_t_mm']:.2f} / {r['identity_r_deg']:.2f} |{e}")
     return 0
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, model_validator
 
 from vgmvs.config import ConfigError, format_validation_error
 
@@ -138,7 +138,21 @@ class StandInTrainConfig(_Strict):
     weight_decay: float = Field(0.01, ge=0)
     warmup_steps: int = Field(100, ge=0)
     time_budget_min: float = Field(60.0, gt=0)  # cosine schedule and ε annealing run over this much wall time
-    grad_clip: float = Field(1.0, gt=0)
+    lr_schedule: Literal["cosine", "constant"] = "cosine"  # after the warmup: cosine to 0 over the budget, or flat
+    grad_clip: float | None = Field(1.0, gt=0)  # max gradient norm of the trained parameters (None: no clipping)
+    # what the stand-in learns to read. "pose": T_c_c0 from the camera head (scene_loss.stand_in_loss, all
+    # parameters). "correspondences": where each of the anchor's patches is in the current view, from a
+    # correspondence head on the aggregator's patch tokens (vgmvs_vggt/correspondence.py; the pose is PnP on
+    # the anchor's depth, metric): the aggregator (lr) and the head (head_lr) are trained, the camera head is
+    # not; the anchor (the task's reference) is always frame 0, so p_swap must be 0 (correspondence_train.py)
+    objective: Literal["pose", "correspondences"] = "pose"
+    head_lr: float = Field(1e-3, gt=0)  # correspondences: the correspondence head's peak learning rate
+    # correspondences: each sample's flow error relative to its mean true flow over its visible points (px) + ε,
+    # ε annealed log-linearly start -> end over anneal_fraction like eps_point_mm; None: the plain Huber term
+    eps_flow_px: tuple[PositiveFloat, PositiveFloat] | None = (30.0, 0.2)
+    huber_px: float = Field(2.0, gt=0)  # correspondences: the Huber loss's delta (px at the model input)
+    ce_weight: float = Field(0.5, ge=0)  # correspondences: cross-entropy of the correlation vs the label's patch
+    photometric_jitter: bool = True  # independent brightness / contrast changes of both images
     p_identity: float = Field(0.05, ge=0, le=1)  # current = reference, label identity
     p_swap: float = Field(0.5, ge=0, le=1)  # current first: trains f(I, I0) for symmetric inference
     p_rotation: float = Field(0.0, ge=0, le=1)  # synthetic pure rotations of the reference (rotation_views.py)
@@ -165,6 +179,25 @@ class StandInTrainConfig(_Strict):
     # "cuda:N", or "auto" (cuda when torch sees one). Batches are drawn and augmented on the CPU either way
     device: str = Field("cpu", pattern=r"^(cpu|auto|cuda(:\d+)?)$")
 
+    @model_validator(mode="after")
+    def _objective_fits(self) -> StandInTrainConfig:
+        problem = objective_problem(self)
+        if problem:
+            raise ValueError(problem)
+        return self
+
+
+def objective_problem(tc: StandInTrainConfig) -> str | None:
+    """Why ``tc``'s other fields do not fit its objective (one line), or None."""
+    if tc.objective != "correspondences":
+        return None
+    if tc.p_swap > 0:
+        return (f"p_swap {tc.p_swap:g}: the correspondences objective reads the current view against the anchor, "
+                "always frame 0; set p_swap: 0")
+    if tc.depth_weight > 0:
+        return f"depth_weight {tc.depth_weight:g}: the correspondences objective has no depth term; set it to 0"
+    return None
+
 
 class StandInConfig(_Strict):
     data: SceneDataConfig = SceneDataConfig()
@@ -176,13 +209,6 @@ class StandInConfig(_Strict):
     # to the training views as they are (they depend on the model that drove the loop, so nothing renders them here)
     extra_views: list[str] = []
     train: StandInTrainConfig = StandInTrainConfig()
-
-    @property
-    def references(self) -> None:
-        """Always None: the reference-set field went with the pair-reading training (docs/bench/pair_reading/);
-        a config that sets ``references:`` is refused as an unknown field. Kept only because
-        ``learn_recipe.stand_in_config`` still reads it."""
-        return None
 
     @model_validator(mode="after")
     def _extra_sets_share_the_input_size_and_depth(self) -> StandInConfig:

@@ -8,7 +8,10 @@ with ``--resume``, continues where it stopped; rendering, the spiral and the tra
 2. **views** — the training and held-out views about the target, ``DIR/data/<set>/<name>/``: rendered by the
    free-camera rig in simulation (``vgmvs pretrain scene-data``), recorded by the arm on a real cell
    (``cell_views.py``, behind the safety layer);
-3. **spiral** — the paper's spiral around the target for the metric adapters, ``DIR/spiral/`` (``vgmvs collect``);
+   with ``reading: correspondences`` (simulation), **anchor.tool_mask** — the anchor's tool mask from the views'
+   reference (``DIR/data/train/<name>/reference.npz``), so the correspondence reading leaves the fingers out;
+3. **spiral** — the paper's spiral around the target for the metric adapters, ``DIR/spiral/`` (``vgmvs collect``;
+   a recipe without adapters has ``spiral: null`` and no such step);
 4. **train** — the first stage, ``vgmvs pretrain scene-train`` of ``DIR/pretrain.yaml`` (the recipe with the task,
    the input size and the budget filled in, ``learn_recipe.py``) into ``DIR/work/train/``;
 5. **round_k.views**, **round_k.train** for each of the recipe's on-loop rounds (simulation only) — free-camera
@@ -19,8 +22,9 @@ with ``--resume``, continues where it stopped; rendering, the spiral and the tra
 7. **fit.<adapter>** for each of the recipe's adapters — ``vgmvs adapt`` on the spiral with the model, anchored
    (``DIR/sim3.json``, ``DIR/finetune.safetensors``);
 
-then ``DIR/run.yaml`` (the run config with the new estimator, anchored, and the recipe's ``run_adapter``),
-``DIR/run_<adapter>.yaml`` for each other adapter, and ``DIR/MODEL_CARD.md``. The robot's steps come first, so on a
+then ``DIR/run.yaml`` (the run config with the new estimator, anchored, and the recipe's ``run_adapter``; no adapter
+section for a metric reading, ``adapters: {}``), ``DIR/run_<adapter>.yaml`` for each other adapter, and
+``DIR/MODEL_CARD.md``. The robot's steps come first, so on a
 cell the arm is done before the computer's long steps start. Each step's wall and CPU time (this process and its
 children, ``resource.getrusage``) add up over the runs in ``DIR/learn.json``.
 """
@@ -48,7 +52,8 @@ from vgmvs.config import ConfigError
 
 LOG_FORMAT = "vgmvs-learn/1"
 # estimator options that belong to the run config's own model, not to the one learn trains
-_MODEL_FIELDS = {"checkpoint", "camera_head", "preset", "allow_random_weights", "seed", "anchored", "anchor"}
+_MODEL_FIELDS = {"checkpoint", "camera_head", "preset", "allow_random_weights", "seed", "anchored", "anchor",
+                 "reading"}
 
 
 class LearnStopped(Exception):
@@ -325,6 +330,10 @@ class Learn:
         est.update(checkpoint=checkpoint, anchored=anchored)
         if anchored:
             est["anchor"] = self.name
+        else:  # the start model, read plainly by its camera head (source.yaml)
+            est.pop("reading", None)
+        if est.get("reading") == "correspondences":
+            est.pop("symmetric", None)  # the correspondences are read anchor-first only
         return est
 
     def _write_yaml(self, name: str | Path, data: dict[str, Any], head: str) -> Path:
@@ -394,11 +403,15 @@ class Learn:
                  self.make_anchor),
             Step("views", f"training and held-out views, {views}, {self.out / 'data'}", self.views_done,
                  self.make_views),
-            Step("spiral", f"the paper's spiral for the metric adapters, {self.out / 'spiral'}", self.spiral_done,
-                 self.make_spiral),
-            Step("train", f"the stand-in trained from {self.init}, {self.stages[0].folder}", self.stages[0].done,
-                 functools.partial(self.train_stage, 0)),
         ]
+        if self.recipe.reading == "correspondences" and not self.cell:  # a cell's views have no tool mask
+            steps.append(Step("anchor.tool_mask", f"the tool mask of the views' reference in {self._anchor_json()}",
+                              self.tool_mask_done, self.add_tool_mask))
+        if self.recipe.spiral is not None:
+            steps.append(Step("spiral", f"the paper's spiral for the metric adapters, {self.out / 'spiral'}",
+                              self.spiral_done, self.make_spiral))
+        steps.append(Step("train", f"the stand-in trained from {self.init}, {self.stages[0].folder}",
+                          self.stages[0].done, functools.partial(self.train_stage, 0)))
         for i, stage in enumerate(self.stages[1:], 1):
             r = stage.round
             steps += [
@@ -464,6 +477,35 @@ class Learn:
         print(f"views: {doc['recorded']} recorded, {doc['refused']} drawn views refused "
               f"({', '.join(f'{k}: {v}' for k, v in doc['refused_by_reason'].items()) or 'none'})")
         return doc
+
+    def _reference_tool_mask(self):
+        """The views' reference tool mask (model input, True on the tool), or None when it has no tool pixel."""
+        import numpy as np
+
+        path = self.out / "data" / "train" / self.name / "reference.npz"
+        with np.load(path) as z:
+            tool = z["tool_mask"].astype(bool)
+        return tool if tool.any() else None
+
+    def tool_mask_done(self) -> bool:
+        doc = json.loads(self._anchor_json().read_text()) if self._anchor_json().is_file() else {}
+        return doc.get("tool_mask") is not None or self._reference_tool_mask() is None
+
+    def add_tool_mask(self) -> None:
+        """The views' reference tool mask (the rig's, at the model input) at the anchor image's resolution
+        (nearest: the input is a plain resize of the camera image), written into the anchor."""
+        import dataclasses
+
+        import numpy as np
+        from vgmvs_vggt.anchor import read_anchor, write_anchor
+
+        anchor = read_anchor(self._anchor_json())
+        tool = self._reference_tool_mask()
+        (H, W), (h, w) = anchor.rgb.shape[:2], tool.shape
+        rows = np.minimum(((np.arange(H) + 0.5) * h / H).astype(int), h - 1)
+        cols = np.minimum(((np.arange(W) + 0.5) * w / W).astype(int), w - 1)
+        write_anchor(self._anchor_json().parent, dataclasses.replace(anchor, tool_mask=tool[rows][:, cols]))
+        print(f"{self._anchor_json()}: tool mask of {int(tool.sum())} of {tool.size} input pixels added")
 
     def spiral_done(self) -> bool:
         meta = self.out / "spiral" / "meta.json"
@@ -541,9 +583,14 @@ class Learn:
 
     def write_outputs(self) -> Path:
         """DIR/run.yaml and DIR/run_<other adapter>.yaml (paths relative to DIR, so the folder moves as one) and
-        DIR/MODEL_CARD.md."""
+        DIR/MODEL_CARD.md; a recipe without adapters (a metric reading): run.yaml alone, with no adapter section."""
         from vgmvs_pretrain.learn_card import write_card
 
+        if not self.recipe.adapters:
+            data = {**copy.deepcopy(self.run_data), "estimator": self.estimator("model.safetensors", anchored=True)}
+            data.pop("adapter", None)  # the run config's own adapter was fitted for its own model
+            self._write_yaml("run.yaml", data, f"made by `{self.args.command()}` (reading "
+                             f"{self.recipe.reading}, no adapter): servo with `vgmvs run {self.out / 'run.yaml'}`")
         for name, file in self.run_files().items():
             data = {**copy.deepcopy(self.run_data), "estimator": self.estimator("model.safetensors", anchored=True),
                     "adapter": {"type": self.adapter_types[name], "path": self.recipe.adapters[name].file}}
@@ -554,7 +601,8 @@ class Learn:
                    stages=[(s.name, s.folder, None if s.round is None else s.round.name) for s in self.stages],
                    skipped_rounds=self.skipped_rounds, steps=[s.name for s in self.steps()],
                    adapters={n: (a.file, self.adapter_types[n], self.run_files()[n])
-                             for n, a in self.recipe.adapters.items()})
+                             for n, a in self.recipe.adapters.items()},
+                   reading=self.recipe.reading, spiral=self.recipe.spiral is not None)
         return self.out / "run.yaml"
 
     def __call__(self) -> Path:

@@ -40,13 +40,16 @@ def curve_table(path: Path) -> str:
     t_bins, r_bins = rows[0]["t_bins_mm"], rows[0]["r_bins_deg"]
     t_head = " / ".join(f"{a:g}-{b:g}" for a, b in zip(t_bins[:-1], t_bins[1:]))
     r_head = " / ".join(f"{a:g}-{b:g}" for a, b in zip(r_bins[:-1], r_bins[1:]))
-    lines = [f"| step | train min | median e_t (mm) | median e_R (deg) | rel. t error ({t_head} mm) "
-             f"| rel. R error ({r_head} deg) |", "|---|---|---|---|---|---|"]
+    epe = "epe_px_median" in rows[0]  # the correspondences objective: the end-point error, the poses by PnP
+    lines = [("| step | train min | EPE median / p90 (px) " if epe else "| step | train min ")
+             + f"| median e_t (mm) | median e_R (deg) | rel. t error ({t_head} mm) | rel. R error ({r_head} deg) |",
+             "|---|---|---|---|---|---|" + ("---|" if epe else "")]
     for r in rows:
         t = " / ".join(f"{v:.2f}" for v in r["t_rel_by_bin"])
         q = " / ".join(f"{v:.2f}" for v in r["r_rel_by_bin"])
-        lines.append(f"| {r['step']} | {r['minutes']:.1f} | {r['t_err_mm_median']:.2f} | {r['r_err_deg_median']:.2f} "
-                     f"| {t} | {q} |")
+        e = f" {r['epe_px_median']:.2f} / {r['epe_px_p90']:.2f} |" if epe else ""
+        lines.append(f"| {r['step']} | {r['minutes']:.1f} |{e} {r['t_err_mm_median']:.2f} | "
+                     f"{r['r_err_deg_median']:.2f} | {t} | {q} |")
     return "\n".join(lines)
 
 
@@ -131,11 +134,19 @@ def _stage_section(out: Path, log: dict, stage: str, folder: Path, view_set: str
     lines = [f"### `{stage}`" + ("" if view_set is None else f" (on-loop round `{view_set}`)"), ""]
     if view_set is not None:
         lines.append(_onloop_line(out, view_set, name))
+    if train.get("objective") == "correspondences":
+        what = (f"- objective correspondences (the aggregator and a correspondence head; the camera head not "
+                f"trained): lr {train.get('lr')}, head lr {train.get('head_lr')}, batch {train.get('batch_size')}, "
+                f"flow ε {train.get('eps_flow_px')} px annealed over {train.get('anneal_fraction')}, cross-entropy "
+                f"weight {train.get('ce_weight')}, p_identity {train.get('p_identity')}, p_rotation "
+                f"{train.get('p_rotation')}, seed {train.get('seed')}")
+    else:
+        what = (f"- lr {train.get('lr')}, batch {train.get('batch_size')}, ε {train.get('eps_point_mm')} mm and "
+                f"{train.get('eps_rot_deg')}° annealed over {train.get('anneal_fraction')}, p_rotation "
+                f"{train.get('p_rotation')}, seed {train.get('seed')}")
     lines += [
         f"- trained from `{train.get('init')}` into `{rel}/`, on-loop sets {sets}",
-        f"- lr {train.get('lr')}, batch {train.get('batch_size')}, ε {train.get('eps_point_mm')} mm and "
-        f"{train.get('eps_rot_deg')}° annealed over {train.get('anneal_fraction')}, p_rotation "
-        f"{train.get('p_rotation')}, seed {train.get('seed')}",
+        what,
         f"- minutes: {train.get('time_budget_min', float('nan')):.1f} planned (optimiser steps), "
         + (f"{summary['train_minutes']:.1f} trained" if "train_minutes" in summary else "? trained")
         + (f", {step['wall_s'] / 60:.1f} wall / {step['cpu_s'] / 60:.1f} CPU for the step (evaluations included)"
@@ -171,16 +182,40 @@ def _adapter_line(out: Path, name: str, file: str, kind: str, run_file: str) -> 
     return what + f"; servo with it: `vgmvs run {out / run_file}`"
 
 
+def _anchor_line(out: Path, name: str) -> str:
+    doc = _read_json(out / "anchors" / f"{name}.json")
+    with_ = [f"{what} `anchors/{doc[key]}`" for key, what in (("depth", "depth"), ("tool_mask", "tool mask"))
+             if doc.get(key)]
+    return (f"- anchor: `anchors/{name}.json` (the run's view at the target"
+            + (f", with its {' and '.join(with_)}" if with_ else "")
+            + f"; `estimator: {{anchored: true, anchor: {name}}}`)")
+
+
+def _no_adapters(reading: str, spiral: bool) -> list[str]:
+    """The metric-adapter section of a recipe that fits none: why, and what was not made."""
+    why = ("the reading is metric (`reading: correspondences`: PnP on the anchor's depth)"
+           if reading == "correspondences" else "the recipe has none (`adapters: {}`)")
+    return [f"- none fitted: {why}; `run.yaml` has no adapter section",
+            "- " + ("the paper's spiral was recorded (`spiral/`) but nothing was fitted on it" if spiral else
+                    "no spiral recorded (the recipe's `spiral: null`): the steps `spiral` and `fit.*` were skipped")]
+
+
 def write_card(out: Path, *, name: str, command: str, run_config: str, recipe: Path, init: str, cell: bool,
                stages: list[tuple[str, Path, str | None]], skipped_rounds: list[str], steps: list[str],
-               adapters: dict[str, tuple[str, str, str]]) -> Path:
+               adapters: dict[str, tuple[str, str, str]], reading: str = "camera_head", spiral: bool = True) -> Path:
     """``stages``: (step name, folder, the round's view set or None for the first stage), in order; ``adapters``:
-    name -> (file in DIR, adapter type, its run config in DIR); ``steps``: the step names, in order."""
+    name -> (file in DIR, adapter type, its run config in DIR), empty for a recipe that fits none; ``steps``: the
+    step names, in order; ``reading``: the run estimator's (camera_head or correspondences); ``spiral``: the recipe
+    recorded one."""
     log = json.loads((out / "learn.json").read_text())
     init_path = Path(init)
     run_adapter = next((n for n, (_, _, f) in adapters.items() if f == "run.yaml"), None)
     skipped = ([f"- on-loop rounds skipped ({', '.join(skipped_rounds)}): a real cell has no free camera to drive; "
                 "the first stage took the whole training budget", ""] if skipped_rounds else [])
+    servo = (f"- `run.yaml` servoes with the `{run_adapter}` adapter: `vgmvs run {out / 'run.yaml'}`"
+             if run_adapter is not None else
+             f"- `run.yaml` servoes with the model's own reading (`reading: {reading}`), no adapter: "
+             f"`vgmvs run {out / 'run.yaml'}`")
     lines = [
         f"# `{out.name}` — the stand-in trained for `{name}` by `vgmvs learn`",
         "",
@@ -196,9 +231,8 @@ def write_card(out: Path, *, name: str, command: str, run_config: str, recipe: P
         f"- {len(stages)} training stage(s), `vgmvs pretrain scene-train` each: the first on the views, then "
         f"{len(stages) - 1} on-loop round(s); the model (`model.safetensors`) is the last stage's "
         f"(`{stages[-1][1].relative_to(out) if stages[-1][1].is_relative_to(out) else stages[-1][1]}/`)",
-        f"- anchor: `anchors/{name}.json` (the run's view at the target; "
-        f"`estimator: {{anchored: true, anchor: {name}}}`)",
-        f"- `run.yaml` servoes with the `{run_adapter}` adapter: `vgmvs run {out / 'run.yaml'}`",
+        _anchor_line(out, name),
+        servo,
         "",
         "## Views",
         "",
@@ -211,7 +245,8 @@ def write_card(out: Path, *, name: str, command: str, run_config: str, recipe: P
           for line in _stage_section(out, log, stage, folder, view_set, name)],
         "## Metric adapters",
         "",
-        *[_adapter_line(out, n, file, kind, run_file) for n, (file, kind, run_file) in adapters.items()],
+        *([_adapter_line(out, n, file, kind, run_file) for n, (file, kind, run_file) in adapters.items()]
+          or _no_adapters(reading, spiral)),
         "",
         "## Time of each step (wall and CPU: this process and its children, summed over the runs)",
         "",

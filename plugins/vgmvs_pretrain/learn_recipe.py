@@ -3,6 +3,9 @@
 The recipe holds every number of the command: the view sets and the first training (``pretrain``, a ``vgmvs
 pretrain scene-train`` config less what the command fills in), the on-loop rounds after it (``rounds``), the metric
 adapters' spiral and fits, the estimates of the steps that are not training, and what changes on a real cell.
+A recipe whose reading is metric (``configs/learn/correspondences.yaml``: ``train.objective: correspondences``,
+``estimator.reading: correspondences``, PnP on the anchor's depth) fits no adapter and records no spiral
+(``adapters: {}``, ``run_adapter: null``, ``spiral: null``).
 :func:`pretrain_config` makes the first stage's scene-train config of one run (the task is the run config, the input
 size the run's estimator's, the budget its share of ``--budget-min`` less the other steps' estimate) and
 :func:`round_config` each round's from it. Pydantic only: no torch or pybullet here.
@@ -35,7 +38,7 @@ class Estimate(_Strict):
     render_views_per_s: float = Field(gt=0)  # rendered views per second on `workers` processes
     s_per_start: float = Field(gt=0)  # seconds per on-loop start (a free-camera loop and its renders), `workers`
     anchor_min: float = Field(ge=0)
-    spiral_min: float = Field(ge=0)
+    spiral_min: float = Field(ge=0)  # counted only when the recipe records a spiral
     adapter_min: dict[str, float]  # each metric adapter's fit (or fine-tune), by its name in `adapters`
 
     @field_validator("adapter_min")
@@ -110,12 +113,17 @@ class LearnRecipe(_Strict):
     workers: int = Field(ge=1)
     estimator: dict[str, Any]  # the output run's estimator when the run config has no vggt_omega one
     rounds: list[Round]  # on-loop rounds after the first training, in order (simulation only)
-    spiral: dict[str, Any]  # vgmvs.collect.SpiralConfig fields
-    capture: dict[str, Any]  # vgmvs.collect.CaptureConfig fields
-    adapters: dict[str, Adapter] = Field(min_length=1)  # each its own step, in this order
-    run_adapter: str  # the adapter of DIR/run.yaml; each other one gets DIR/run_<name>.yaml
+    spiral: dict[str, Any] | None  # vgmvs.collect.SpiralConfig fields; null: no spiral (a recipe without adapters)
+    capture: dict[str, Any] | None  # vgmvs.collect.CaptureConfig fields of the spiral (null without one)
+    adapters: dict[str, Adapter]  # each its own step, in this order; {}: none (a metric reading)
+    run_adapter: str | None  # the adapter of DIR/run.yaml (each other one gets DIR/run_<name>.yaml); null: none
     estimate: Estimate
     cell: CellRecipe
+
+    @property
+    def reading(self) -> str:
+        """How the output run's estimator reads a view (``estimator.reading``): camera_head or correspondences."""
+        return str(self.estimator.get("reading", "camera_head"))
 
     @model_validator(mode="after")
     def _consistent(self) -> LearnRecipe:
@@ -128,9 +136,25 @@ class LearnRecipe(_Strict):
                              "round another way")
         if sum(r.budget_share for r in self.rounds) >= 1:
             raise ValueError("rounds: the budget_share values sum to 1 or more; leave the first training a share")
-        if self.run_adapter not in self.adapters:
+        objective = (self.pretrain.get("train") or {}).get("objective", "pose")
+        if (objective == "correspondences") != (self.reading == "correspondences"):
+            raise ValueError(f"estimator.reading {self.reading!r} and pretrain.train.objective {objective!r}: a model "
+                             "trained for correspondences is read by them (reading: correspondences), any other by "
+                             "its camera head; set both or neither")
+        if self.reading == "correspondences" and self.adapters:
+            raise ValueError(f"adapters: {', '.join(self.adapters)}: the correspondences reading is metric (PnP on "
+                             "the anchor's depth); set adapters: {} and run_adapter: null")
+        if not self.adapters:
+            if self.run_adapter is not None:
+                raise ValueError(f"run_adapter: {self.run_adapter!r} but the recipe fits no adapter; set it to null")
+        elif self.run_adapter not in self.adapters:
             raise ValueError(f"run_adapter: {self.run_adapter!r} is not one of adapters "
                              f"({', '.join(self.adapters)})")
+        if self.adapters and self.spiral is None:
+            raise ValueError("spiral: null, but the adapters are fitted on the spiral; set spiral and capture, or "
+                             "adapters: {}")
+        if self.spiral is not None and self.capture is None:
+            raise ValueError("capture: null; the spiral's capture settings are needed to record it")
         files = [a.file for a in self.adapters.values()]
         if len(set(files)) < len(files):
             raise ValueError(f"adapters: files {files} repeat; each adapter writes its own")
@@ -171,9 +195,6 @@ def stand_in_config(recipe: LearnRecipe, cell: bool, extra: dict[str, Any], sour
     if cell and cfg.train.p_rotation > 0:  # RotationViews warps a wide render of the reference: none on a cell
         raise ConfigError(f"{source}: cell.pretrain.train.p_rotation: {cfg.train.p_rotation:g}; a real cell has no "
                           "wide render of the reference for synthetic rotations, set it to 0")
-    if cell and cfg.references is not None:
-        raise ConfigError(f"{source}: pretrain.references: reference sets are rendered; a real cell records the "
-                          "target's own views only")
     return cfg
 
 
@@ -202,14 +223,15 @@ def active_rounds(recipe: LearnRecipe, cell: bool) -> list[Round]:
 
 
 def other_steps_min(recipe: LearnRecipe, cfg, cell: bool) -> dict[str, float]:
-    """The estimated wall minutes of every step but training; each adapter under its name."""
+    """The estimated wall minutes of every step but training; each adapter under its name (the spiral and the
+    adapters only where the recipe has them)."""
     views = n_views(cfg)
     per_view_s = recipe.cell.estimate.s_per_view if cell else 1.0 / recipe.estimate.render_views_per_s
     e = recipe.estimate
     starts = sum(r.shards * r.starts_per_shard for r in active_rounds(recipe, cell))
-    spiral = recipe.cell.estimate.spiral_min if cell else e.spiral_min
+    spiral = {} if recipe.spiral is None else {"spiral": recipe.cell.estimate.spiral_min if cell else e.spiral_min}
     return {"views": views * per_view_s / 60.0, "on-loop views": starts * e.s_per_start / 60.0,
-            "anchor": e.anchor_min, "spiral": spiral, **{k: e.adapter_min[k] for k in recipe.adapters}}
+            "anchor": e.anchor_min, **spiral, **{k: e.adapter_min[k] for k in recipe.adapters}}
 
 
 def stage_minutes(recipe: LearnRecipe, cfg, budget_min: float, cell: bool, source: str) -> list[float]:

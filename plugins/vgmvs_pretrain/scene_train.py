@@ -4,6 +4,8 @@ The label of a pair is ``T_c_c0 = inv(T_w_c) @ T_w_c0`` with the translation div
 scale (its mean visible-point distance, VGGT's normalisation), so the model is right only up to scale and the
 paper's adaptation (sim3 or the camera-head fine-tune) makes it metric. Pairs are fed reference-first as the
 estimator does, or current-first (``p_swap``; the label is then the inverse) so symmetric inference is trained.
+With ``train.objective: correspondences`` the model learns instead where the reference's (the anchor's) patches
+are in the current view, and the pose is PnP on the anchor's depth, metric (``correspondence_train.py``).
 
 Checkpoints (model, optimiser, RNG, step, elapsed time) are written atomically every ``checkpoint_minutes``;
 rerunning the same command resumes. Under ``torchrun`` (WORLD_SIZE > 1) each process draws its share of the
@@ -173,6 +175,7 @@ class Batch(NamedTuple):
     t: np.ndarray  # B, 3, scale-normalised
     points: np.ndarray  # B, P, 3 the reference's scene points, scale-normalised
     depth: np.ndarray | None  # B, 2, h, w float32 depth of each frame, scale-normalised, 0 unknown (with_depth)
+    task: np.ndarray | None = None  # B: the index of each sample's task in ``tasks``
 
 
 def make_batch(tasks: list[TaskViews], rng: np.random.Generator, batch: int, p_identity: float, p_swap: float,
@@ -218,7 +221,7 @@ def make_batch(tasks: list[TaskViews], rng: np.random.Generator, batch: int, p_i
     depth = np.stack(depth) if with_depth else None
     if depth is not None:
         depth[swapped] = depth[swapped][:, ::-1]
-    return Batch(imgs, swapped, np.stack(R), np.stack(t), np.stack(pts), depth)
+    return Batch(imgs, swapped, np.stack(R), np.stack(t), np.stack(pts), depth, which)
 
 
 def to_input(torch, imgs: np.ndarray):
@@ -364,20 +367,37 @@ def _anneal(pair: tuple[float, float], progress: float) -> float:
     return float(math.exp(math.log(start) + (math.log(end) - math.log(start)) * min(1.0, progress)))
 
 
+def _lr_factor(tc, step: int, frac: float) -> float:
+    """The learning rate's share of its peak at ``step``, ``frac`` of the budget trained: the warmup, then the
+    cosine to 0 over the budget (or flat)."""
+    warm = min(1.0, (step + 1) / max(1, tc.warmup_steps))
+    return warm * (0.5 * (1 + math.cos(math.pi * frac)) if tc.lr_schedule == "cosine" else 1.0)
+
+
 def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     """Train (or resume) into ``out_dir``; write ``model.safetensors``; return the final held-out summary."""
     import torch
     from tqdm import tqdm
     from vgmvs_adapters.train import init_distributed
 
+    from vgmvs_pretrain import correspondence_train as corr_train
+    from vgmvs_pretrain.config import objective_problem
+    from vgmvs_pretrain.correspondence_train import correspondence_loss
     from vgmvs_pretrain.scene_loss import depth_loss, stand_in_loss
     from vgmvs_pretrain.train import photometric_jitter
 
     tc = cfg.train
+    corr = tc.objective == "correspondences"
+    problem = objective_problem(tc)  # a config changed by model_copy is not validated again
+    if problem:
+        raise ValueError(f"train.{problem}")
     if tc.threads:
         torch.set_num_threads(tc.threads)
     torch.manual_seed(tc.seed)
     dist = init_distributed(tc.backend)  # a plain process unless launched by torchrun
+    if corr and dist.enabled:
+        raise ValueError(f"train.objective correspondences trains in one process; {dist.world} were launched "
+                         "(run scene-train without torchrun)")
     if tc.batch_size % dist.world:
         raise ValueError(f"train.batch_size {tc.batch_size} is not divisible by the {dist.world} processes")
     local_batch = tc.batch_size // dist.world
@@ -409,9 +429,30 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
         raise ValueError("train.depth_weight > 0 but no training view has a depth label; render the views "
                          "with data.store_depth: true")
     device = training_device(torch, tc.device, dist)
-    model = initial_model(tc, with_depth).to(device)
+    model = initial_model(tc, with_depth)
+    if corr:  # the anchor of each task: its reference, whose depth makes the points PnP reads the pose from
+        input_hw = tuple(tasks[0].reference.shape[:2])
+        model = corr_train.attach_head(model, input_hw)
+        anchors = [corr_train.task_anchor(data_dir / "train" / name, model.patch_size, _DEFAULT_FAR_M)
+                   for name in cfg.data.tasks]
+        val_anchors = [corr_train.task_anchor(data_dir / "val" / name, model.patch_size, _DEFAULT_FAR_M)
+                       for name in cfg.data.tasks]
+        head = model.correspondence_head
+        positions = torch.from_numpy(anchors[0].points.uv.astype(np.float32)).to(device)
+        grid_hw = (input_hw[0] // model.patch_size, input_hw[1] // model.patch_size)
+        for task, anchor in zip(tasks, anchors):
+            print(f"{task.name}: {int(anchor.points.valid.sum())} of {len(anchor.points.valid)} anchor patches "
+                  "are scene (the rest: tool or sky)")
+        # the aggregator and the head; the camera head (and a dense head) stay as they are
+        groups = [list(model.aggregator.parameters()), list(head.parameters())]
+        peaks = [tc.lr, tc.head_lr]
+    else:
+        groups, peaks = [list(model.parameters())], [tc.lr]
+    model = model.to(device)
     model.train()
-    opt = torch.optim.AdamW(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
+    opt = torch.optim.AdamW([{"params": g, "lr": lr} for g, lr in zip(groups, peaks)], lr=tc.lr,
+                            weight_decay=tc.weight_decay)
+    trained = [p for g in groups for p in g]
     rng = np.random.default_rng([tc.seed, dist.rank] if dist.enabled else tc.seed)
     ckpt = out_dir / "checkpoint.pt"
     step, elapsed = checkpoint.resume(ckpt, model, opt, rng)
@@ -428,17 +469,24 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
         if dist.main:
             checkpoint.save(ckpt, model, opt, rng, step, elapsed)
 
+    def held_out() -> dict:
+        if corr:
+            return corr_train.evaluate(torch, model, val, val_anchors, tc.eval_views)
+        return evaluate(torch, model, val, tc.eval_views)
+
     def log_eval() -> dict:
         if not dist.main:
             return {}
-        result = {"step": step, "minutes": elapsed / 60.0, **evaluate(torch, model, val, tc.eval_views)}
+        result = {"step": step, "minutes": elapsed / 60.0, **held_out()}
         with open(out_dir / "eval_log.jsonl", "a") as f:
             f.write(json.dumps(result) + "\n")
         return result
 
     log_path = out_dir / "train_log.csv"
+    header = ("step,elapsed_s,lr,eps_flow_px,loss,flow,ce,epe_px\n" if corr else
+              "step,elapsed_s,lr,eps_point_mm,eps_rot_deg,loss,point,rot,qnorm,depth\n")
     if dist.main:  # on resume the logs restart at the checkpoint's step: the steps after it are done again
-        checkpoint.start_log(log_path, "step,elapsed_s,lr,eps_point_mm,eps_rot_deg,loss,point,rot,qnorm,depth\n", step)
+        checkpoint.start_log(log_path, header, step)
         checkpoint.start_jsonl_log(out_dir / "eval_log.jsonl", step)
     budget = tc.time_budget_min * 60.0
     scale = float(np.mean([t.scale for t in tasks]))
@@ -453,28 +501,39 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
         while elapsed < budget:
             t0 = time.perf_counter()
             frac = elapsed / budget
-            lr = tc.lr * min(1.0, (step + 1) / max(1, tc.warmup_steps)) * 0.5 * (1 + math.cos(math.pi * frac))
-            eps_p = _anneal(tc.eps_point_mm, frac / tc.anneal_fraction)
-            eps_r = _anneal(tc.eps_rot_deg, frac / tc.anneal_fraction)
-            for group in opt.param_groups:
-                group["lr"] = lr
+            factor = _lr_factor(tc, step, frac)
+            for group, peak in zip(opt.param_groups, peaks):
+                group["lr"] = peak * factor
+            lr = tc.lr * factor
             b = make_batch(tasks, rng, local_batch, tc.p_identity, tc.p_swap, tc.p_rotation, tc.r_rotation_deg,
                            with_depth=with_depth)
             x = to_input(torch, b.images)
-            x = photometric_jitter(torch, x, rng)
+            if tc.photometric_jitter:
+                x = photometric_jitter(torch, x, rng)
             pasted = paste_occluders(x, rng, tc.p_occluder, np.where(b.swapped, 0, 1))
-            out = pose_step(x.to(device, non_blocking=True))
-            enc = (out[0] if with_depth else out)[:, 1]
-            labels = (torch.from_numpy(a).to(device, non_blocking=True) for a in (b.swapped, b.R, b.t, b.points))
-            loss, terms = stand_in_loss(enc, *labels, eps_p / 1000.0 / scale, math.radians(eps_r),
-                                        tc.rot_weight, tc.qnorm_weight)
-            if with_depth:  # the dense auxiliary loss; a pasted box is not the scene, so its pixels carry no label
-                b.depth[pasted] = 0.0
-                terms["depth"] = depth_loss(out[1], torch.from_numpy(b.depth).to(device))
-                loss = loss + tc.depth_weight * terms["depth"]
+            if corr:
+                eps_f = None if tc.eps_flow_px is None else _anneal(tc.eps_flow_px, frac / tc.anneal_fraction)
+                label, visible = corr_train.batch_labels(tasks, anchors, b, pasted)
+                uv, logits = corr_train.read_correspondences(model, x.to(device, non_blocking=True))
+                loss, terms = correspondence_loss(uv, logits, torch.from_numpy(label).to(device),
+                                                  torch.from_numpy(visible).to(device), positions, model.patch_size,
+                                                  grid_hw, tc.huber_px, eps_f, tc.ce_weight)
+            else:
+                eps_p = _anneal(tc.eps_point_mm, frac / tc.anneal_fraction)
+                eps_r = _anneal(tc.eps_rot_deg, frac / tc.anneal_fraction)
+                out = pose_step(x.to(device, non_blocking=True))
+                enc = (out[0] if with_depth else out)[:, 1]
+                labels = (torch.from_numpy(a).to(device, non_blocking=True) for a in (b.swapped, b.R, b.t, b.points))
+                loss, terms = stand_in_loss(enc, *labels, eps_p / 1000.0 / scale, math.radians(eps_r),
+                                            tc.rot_weight, tc.qnorm_weight)
+                if with_depth:  # the dense auxiliary loss; a pasted box is not the scene, so its pixels carry no label
+                    b.depth[pasted] = 0.0
+                    terms["depth"] = depth_loss(out[1], torch.from_numpy(b.depth).to(device))
+                    loss = loss + tc.depth_weight * terms["depth"]
             opt.zero_grad(set_to_none=True)
             loss.backward()
-            torch.nn.utils.clip_grad_norm_(model.parameters(), tc.grad_clip)
+            if tc.grad_clip is not None:
+                torch.nn.utils.clip_grad_norm_(trained, tc.grad_clip)
             opt.step()
             step += 1
             if device.type == "cuda":  # the step's kernels are queued: its time is when they are done
@@ -490,15 +549,21 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
             if not dist.main:
                 continue
             with open(log_path, "a") as f:
-                f.write(f"{step},{elapsed:.1f},{lr:.3e},{eps_p:.4f},{eps_r:.4f},{loss.item():.5f},"
-                        f"{terms['point'].item():.5f},{terms['rot'].item():.5f},{terms['qnorm'].item():.5f},"
-                        f"{terms['depth'].item() if with_depth else 0.0:.5f}\n")
+                if corr:
+                    f.write(f"{step},{elapsed:.1f},{lr:.3e},{eps_f if eps_f is not None else 0.0:.4f},"
+                            f"{loss.item():.5f},{terms['flow'].item():.5f},{terms['ce'].item():.5f},"
+                            f"{terms['epe'].item():.4f}\n")
+                else:
+                    f.write(f"{step},{elapsed:.1f},{lr:.3e},{eps_p:.4f},{eps_r:.4f},{loss.item():.5f},"
+                            f"{terms['point'].item():.5f},{terms['rot'].item():.5f},{terms['qnorm'].item():.5f},"
+                            f"{terms['depth'].item() if with_depth else 0.0:.5f}\n")
             if elapsed - last_ckpt >= tc.checkpoint_minutes * 60:
                 save_checkpoint()
                 last_ckpt = elapsed
             if elapsed - last_eval >= tc.eval_minutes * 60:
                 r = log_eval()
-                bar.write(f"step {step} ({elapsed / 60:.1f} min): t rel by bin {np.round(r['t_rel_by_bin'], 2)}, "
+                epe = f"EPE {r['epe_px_median']:.2f} / {r['epe_px_p90']:.2f} px (median / p90), " if corr else ""
+                bar.write(f"step {step} ({elapsed / 60:.1f} min): {epe}t rel by bin {np.round(r['t_rel_by_bin'], 2)}, "
                           f"r rel by bin {np.round(r['r_rel_by_bin'], 2)}")
                 last_eval = elapsed
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM: keep the steps made since the last checkpoint
@@ -514,11 +579,12 @@ def train(cfg, data_dir: Path, out_dir: Path, progress: bool = True) -> dict:
     if not dist.main:
         return {"steps": step, "rank": dist.rank, "ddp": ddp}
     final = log_eval()
-    final["symmetric"] = evaluate(torch, model, val, tc.eval_views, symmetric=True)
+    if not corr:  # the correspondences are read anchor-first only
+        final["symmetric"] = evaluate(torch, model, val, tc.eval_views, symmetric=True)
     weights = out_dir / "model.safetensors"
     checkpoint.write_weights(model.state_dict(), weights, tc.preset, step)
     summary = {"steps": step, "train_minutes": elapsed / 60.0, "pairs_seen": step * tc.batch_size,
-               "train_views": sum(len(t) for t in tasks),
+               "train_views": sum(len(t) for t in tasks), "objective": tc.objective,
                "held_out": final, "weights": weights.name, "ddp": ddp}
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
