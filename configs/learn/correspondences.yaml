@@ -1,15 +1,18 @@
 # The `vgmvs learn` recipe of a stand-in that reads correspondences: where each of the anchor's patches is in the
 # current view (vgmvs_vggt/correspondence.py), the pose by PnP on the anchor's depth, metric, no adapter.
-#   vgmvs learn configs/peg_board_oracle.yaml --out runs/learn/peg_board_corr --budget-min 40 --recipe learn/correspondences
+#   vgmvs learn configs/peg_board_oracle.yaml --out runs/learn/peg_board_corr --budget-min 25 --recipe learn/correspondences
 # One training stage (scene-train's train.objective: correspondences), no on-loop round, no spiral, no adapter; the
 # anchor is recorded with its depth (a depth camera: every simulated one) and, in simulation, the views' tool mask.
 # DIR/run.yaml: estimator {type: vggt_omega, checkpoint: model.safetensors, anchored: true, anchor: <name>,
 # reading: correspondences, long_side: 160, threads: 1} and no adapter section.
 #
-# The numbers are the measured probe's (runs/corr/probe.py on the peg board, runs/peg/st1/data: 10 + 3 orbit + 2
+# The numbers are the measured probe's (docs/new_scene.md; on the peg board: 10 + 3 orbit + 2
 # approach shards of 500 views, 1 held-out shard): aggregator lr 2e-4 and a new head at 1e-3, constant, AdamW
 # weight decay 1e-4, batch 16, the anchor always frame 0, no jitter, no occluders, no pure rotations.
-# TODO(lead): the final recipe's numbers (eps_flow_px, p_identity, the budget) once the probe runs are done.
+# The probe ran two stages (20 min of the plain Huber, then 14 min relative with 5 % identity pairs); this one stage
+# does both (ε 30 -> 0.2 px, p_identity 0.05). Measured by `vgmvs learn runs/heldout/run_ref0.yaml --budget-min 25`
+# at RAM insertion's held-out ref0 (121° of yaw from the shipped anchor): 50.0 CPU-minutes, then 9/10 small and
+# 10/10 large starts within 1 mm / 0.5° on the arm (docs/scene_map.md).
 
 # A `vgmvs pretrain scene-train` config without data.tasks, data.model_hw and train.time_budget_min (learn sets
 # them, as for configs/learn/target.yaml). DIR/pretrain.yaml is the config it writes.
@@ -57,7 +60,7 @@ pretrain:
     eps_flow_px: [30.0, 0.2]  # each sample's flow error / (its mean true flow + ε), ε annealed 30 -> 0.2 px
     anneal_fraction: 0.6
     ce_weight: 0.5  # cross-entropy of the correlation against the current patch that holds each label
-    p_identity: 0.0  # the anchor against itself (labels: the patch centres)
+    p_identity: 0.05  # the anchor against itself (labels: the patch centres)
     p_swap: 0.0  # the anchor is always frame 0 (scene-train refuses more)
     p_rotation: 0.0
     p_occluder: 0.0

@@ -5,7 +5,7 @@ The anchor is each task's reference (``reference.npz``: its image is frame 0 of 
 tool mask and far plane at the model input make the :class:`AnchorPoints`). A view's labels are the anchor points
 projected with its true ``T_c_c0`` (metric: TaskViews' scale-normalised translation times the task's scale), visible
 where they land in the image, off the tool and off a pasted occluder. The loss (:func:`correspondence_loss`) is the
-probe's (``runs/corr/probe.py``): Huber on the visible points' pixels, optionally relative to each sample's mean
+probe's (``docs/new_scene.md``): Huber on the visible points' pixels, optionally relative to each sample's mean
 true flow (+ ε, annealed), plus the cross-entropy of the head's correlation against the current patch that holds
 each label. The held-out evaluation (:func:`evaluate`) reports the end-point error and the PnP poses' errors by
 true-motion bin, in the keys the pose objective's evaluation has (``scene_train._summary``).

@@ -25,6 +25,7 @@ with the reference's reading as above: ``metric=True``, no adapter needed.
 
 from __future__ import annotations
 
+import logging
 import time
 from contextlib import nullcontext
 from typing import Any, ClassVar
@@ -36,6 +37,8 @@ from vgmvs.interfaces import Estimator
 from vgmvs.types import EstimationError, Frame, RelativePose
 
 from .estimator_config import VggtConfig, VggtOmegaConfig
+
+log = logging.getLogger(__name__)
 
 
 class VggtOmegaEstimator(Estimator):
@@ -127,6 +130,9 @@ class VggtOmegaEstimator(Estimator):
             raise ConfigError(f"estimator.reading: correspondences needs an anchor with depth; anchor "
                               f"{self.anchor.name!r} has none: record it with a depth camera (vgmvs vggt anchor "
                               "RUN_CONFIG --out FOLDER) or set reading: camera_head")
+        if self.anchor.tool_mask is None:  # measured: the held peg's patches read as "no motion" and shrank the step
+            log.warning("anchor %r has no tool mask: patches nearer than half the median depth count as tool, "
+                        "which misses a held part farther out (vgmvs learn records the mask)", self.anchor.name)
         hw = self.target_hw(self.anchor.rgb.shape[:2])
         head.float().eval()
         head.set_input_hw(hw)
