@@ -160,12 +160,17 @@ def load_state_dict_checked(model: nn.Module, sd: dict[str, Tensor], name: str =
     if dropped:
         gone = set(dropped)
         sd = {k: v for k, v in sd.items() if k not in gone}
-    expected = {k: tuple(v.shape) for k, v in model.state_dict().items()}
+    _load_strictly(model, sd, name)
+    return dropped
+
+
+def _load_strictly(module: nn.Module, sd: dict[str, Tensor], name: str) -> None:
+    """``module.load_state_dict(sd, strict=True)``, its mismatches reported by key first (CheckpointError)."""
+    expected = {k: tuple(v.shape) for k, v in module.state_dict().items()}
     missing, unexpected, shape = diff_state_dict(expected, sd)
     if missing or unexpected or shape:
         raise CheckpointError(format_mismatch(name, missing, unexpected, shape))
-    model.load_state_dict(sd, strict=True)
-    return dropped
+    module.load_state_dict(sd, strict=True)
 
 
 def load_checkpoint(
@@ -230,11 +235,7 @@ def load_correspondence_head(sd: dict[str, Tensor], patch: int, name: str = "the
         if k not in own:
             raise CheckpointError(f"{name}: no {CORRESPONDENCE_PREFIX}{k} to size the head from")
     head = CorrespondenceHead.from_state_dict(sd, patch=patch, input_hw=input_hw)
-    expected = {k: tuple(v.shape) for k, v in head.state_dict().items()}
-    missing, unexpected, shape = diff_state_dict(expected, own)
-    if missing or unexpected or shape:
-        raise CheckpointError(format_mismatch(name, missing, unexpected, shape))
-    head.load_state_dict(own, strict=True)
+    _load_strictly(head, own, name)
     return head
 
 
