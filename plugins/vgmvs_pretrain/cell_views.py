@@ -67,9 +67,9 @@ def _reason_key(problem: str) -> str:
 def reference_arrays(frame, T_w_c0: np.ndarray, look_at_w: np.ndarray, model_hw: tuple[int, int]) -> dict:
     """``reference.npz``'s arrays for a captured reference frame (see the module docstring for the fallbacks)."""
     import cv2
+    from vgmvs_vggt.correspondence import input_intrinsics
 
     from vgmvs_pretrain.datagen import mean_point_distance, resize_like_estimator
-    from vgmvs_pretrain.scene_data import input_intrinsics
 
     h, w = model_hw
     K_in = input_intrinsics(np.asarray(frame.K, dtype=np.float64), frame.hw, model_hw)

@@ -31,7 +31,7 @@ class TaskAnchor:
 
 def task_anchor(task_dir: Path, patch: int, default_far: float) -> TaskAnchor:
     """The anchor points of a task folder's ``reference.npz`` (depth, K and tool mask at the model input)."""
-    from vgmvs_vggt.correspondence import AnchorPoints
+    from vgmvs_vggt.correspondence import AnchorPoints, resize_mask
 
     with np.load(task_dir / "reference.npz") as z:
         image, depth, K, tool = z["image"], z["depth"], z["K"], z["tool_mask"].astype(bool)
@@ -41,9 +41,7 @@ def task_anchor(task_dir: Path, patch: int, default_far: float) -> TaskAnchor:
     # estimator makes it for an anchor without a mask
     points = AnchorPoints.from_depth(depth, K, hw, patch, tool_mask=tool if tool.any() else None, far=far)
     if tool.shape != hw:  # scene_data and cell_views store it at the model input; a nearest resize otherwise
-        rows = np.minimum((np.arange(hw[0]) + 0.5) * tool.shape[0] / hw[0], tool.shape[0] - 1).astype(int)
-        cols = np.minimum((np.arange(hw[1]) + 0.5) * tool.shape[1] / hw[1], tool.shape[1] - 1).astype(int)
-        tool = tool[rows][:, cols]
+        tool = resize_mask(tool, hw)
     return TaskAnchor(points=points, tool_mask=tool)
 
 

@@ -496,15 +496,13 @@ class Learn:
         (nearest: the input is a plain resize of the camera image), written into the anchor."""
         import dataclasses
 
-        import numpy as np
         from vgmvs_vggt.anchor import read_anchor, write_anchor
+        from vgmvs_vggt.correspondence import resize_mask
 
         anchor = read_anchor(self._anchor_json())
         tool = self._reference_tool_mask()
-        (H, W), (h, w) = anchor.rgb.shape[:2], tool.shape
-        rows = np.minimum(((np.arange(H) + 0.5) * h / H).astype(int), h - 1)
-        cols = np.minimum(((np.arange(W) + 0.5) * w / W).astype(int), w - 1)
-        write_anchor(self._anchor_json().parent, dataclasses.replace(anchor, tool_mask=tool[rows][:, cols]))
+        write_anchor(self._anchor_json().parent,
+                     dataclasses.replace(anchor, tool_mask=resize_mask(tool, anchor.rgb.shape[:2])))
         print(f"{self._anchor_json()}: tool mask of {int(tool.sum())} of {tool.size} input pixels added")
 
     def spiral_done(self) -> bool:

@@ -34,17 +34,6 @@ def _atomic_savez(path: Path, **arrays) -> None:
     os.replace(tmp, path)
 
 
-def input_intrinsics(K: np.ndarray, src_hw: tuple[int, int], dst_hw: tuple[int, int]) -> np.ndarray:
-    """Intrinsics after the estimator's resize from src_hw to dst_hw (pixel centres kept, align_corners=False)."""
-    sy, sx = dst_hw[0] / src_hw[0], dst_hw[1] / src_hw[1]
-    K2 = K.copy()
-    K2[0, 0] *= sx
-    K2[1, 1] *= sy
-    K2[0, 2] = (K[0, 2] + 0.5) * sx - 0.5
-    K2[1, 2] = (K[1, 2] + 0.5) * sy - 0.5
-    return K2
-
-
 def depth_label(depth: np.ndarray, model_hw: tuple[int, int], far: float) -> np.ndarray:
     """A render's depth at the model input (float16 metres; 0 where the ray hit nothing). Nearest-neighbour:
     an averaged silhouette pixel would be a depth no surface has."""
@@ -60,6 +49,7 @@ def write_reference(rig, task_dir: Path, model_hw: tuple[int, int]) -> None:
         return
     rgb, depth = rig.render(rig.T_w_c0)
     import cv2
+    from vgmvs_vggt.correspondence import input_intrinsics
 
     size = (model_hw[1], model_hw[0])
     depth_in = cv2.resize(depth, size, interpolation=cv2.INTER_AREA)

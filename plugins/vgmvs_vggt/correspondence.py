@@ -31,6 +31,24 @@ PREFIX = "correspondence_head."
 MIN_POINTS = 6  # PnP's least: fewer inliers and the reading fails
 
 
+def input_intrinsics(K: np.ndarray, src_hw: tuple[int, int], dst_hw: tuple[int, int]) -> np.ndarray:
+    """Intrinsics after the estimator's resize from src_hw to dst_hw (pixel centres kept, align_corners=False)."""
+    sy, sx = dst_hw[0] / src_hw[0], dst_hw[1] / src_hw[1]
+    K2 = np.array(K, dtype=np.float64, copy=True)
+    K2[0, 0] *= sx
+    K2[1, 1] *= sy
+    K2[0, 2] = (K[0, 2] + 0.5) * sx - 0.5
+    K2[1, 2] = (K[1, 2] + 0.5) * sy - 0.5
+    return K2
+
+
+def resize_mask(mask: np.ndarray, hw: tuple[int, int]) -> np.ndarray:
+    """A boolean mask at another resolution, nearest pixel centre (a tool mask between camera and model input)."""
+    rows = np.minimum(((np.arange(hw[0]) + 0.5) * mask.shape[0] / hw[0]).astype(int), mask.shape[0] - 1)
+    cols = np.minimum(((np.arange(hw[1]) + 0.5) * mask.shape[1] / hw[1]).astype(int), mask.shape[1] - 1)
+    return mask[rows][:, cols]
+
+
 def patch_centres(hw: tuple[int, int], patch: int) -> np.ndarray:
     """[N, 2] (u, v) pixel centres of the patches of an input of size hw, row-major like the patch tokens
     (pixel (0, 0) is the centre of the top-left pixel)."""
@@ -104,8 +122,7 @@ class AnchorPoints:
         H, W = depth.shape
         h, w = input_hw
         sx, sy = w / W, h / H
-        K_in = np.array([[K[0, 0] * sx, 0.0, (K[0, 2] + 0.5) * sx - 0.5],
-                         [0.0, K[1, 1] * sy, (K[1, 2] + 0.5) * sy - 0.5], [0.0, 0.0, 1.0]])
+        K_in = input_intrinsics(K, (H, W), input_hw)
         uv = patch_centres(input_hw, patch)
         # the depth under each patch centre, read at the depth map's own pixel
         col = np.clip(np.round((uv[:, 0] + 0.5) / sx - 0.5).astype(int), 0, W - 1)
